@@ -1,0 +1,20 @@
+add_library(kmps
+  kmps/Case.cpp
+  kmps/Compare.cpp
+  kmps/Geometry.cpp
+  kmps/Output.cpp
+  kmps/Run.cpp
+  kmps/Solver.cpp
+  kmps/SolverSerial.cpp
+  kmps/SolverOpenMP.cpp
+  kmps/SolverCuda.cpp)
+target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kmps PUBLIC Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 tomlplusplus::tomlplusplus)
+target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+
+add_executable(kmps_cli app/main.cpp)
+set_target_properties(kmps_cli PROPERTIES OUTPUT_NAME kmps RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+target_link_libraries(kmps_cli PRIVATE kmps)
+target_compile_definitions(kmps_cli PRIVATE KMPS_VERSION="${PROJECT_VERSION}" KMPS_GIT_HASH="${KMPS_GIT_HASH}"
+                                            KMPS_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+target_compile_options(kmps_cli PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

@@ -1,0 +1,208 @@
+// kmps: the command line. Everything is checked (arguments, case, output directory) before Kokkos starts and
+// before anything is written.
+#include <kmps/Case.hpp>
+#include <kmps/Compare.hpp>
+#include <kmps/KokkosCompat.hpp>
+#include <kmps/Run.hpp>
+#include <kmps/Solver.hpp>
+
+#include <Kokkos_Core.hpp>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+#include <string>
+#include <vector>
+
+namespace
+{
+
+const char* const usage = R"(kmps - free-surface incompressible flow by MPS (Kakuda, Tochikubo & Toyotani), on Kokkos
+
+usage:
+  kmps run CASE.toml [--output-dir DIR] [--set KEY=VALUE ...] [--backend serial|openmp|cuda] [--overwrite]
+  kmps compare RUN_A RUN_B [--tolerance TOL]
+  kmps --help | --version
+
+run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5, DIR/kmps.xdmf (open it in
+          ParaView), DIR/steps.csv, DIR/front.csv and DIR/probes.csv.
+            --output-dir DIR   default: output/<case file name without .toml>
+            --set KEY=VALUE    overrides a case value before validation, e.g. --set method.weight=standard
+                               --set time.end='"0.3 s"'  (VALUE is TOML; a bare word is taken as a string)
+            --backend NAME     default: the first enabled of cuda, openmp, serial
+            --overwrite        replace an earlier run in DIR (refused otherwise)
+compare   matches the particles of two runs (directories: their last frames; or two frame files) by id and
+          prints max and L2 differences of position, velocity and pressure; exit code 1 when the largest
+          relative difference exceeds --tolerance (default 1e-10).
+
+Kokkos options (--kokkos-threads=N on Kokkos 3, --kokkos-num-threads=N on 4, ...) are passed to Kokkos.
+exit codes: 0 success, 1 compare above tolerance, 2 bad input, 3 blow-up.
+)";
+
+int fail( const std::string& message )
+{
+    std::fprintf( stderr, "kmps: %s\n", message.c_str() );
+    return 2;
+}
+
+void banner( const std::string& backend )
+{
+    std::printf( "kmps %s (git %s, %s build), Kokkos %s, backend %s\n", KMPS_VERSION, KMPS_GIT_HASH, KMPS_BUILD_TYPE,
+                 kmps::kokkosVersionString().c_str(), backend.c_str() );
+    Kokkos::print_configuration( std::cout, false );
+    std::fflush( stdout );
+}
+
+} // namespace
+
+int main( int argc, char* argv[] )
+{
+    // Kokkos' own flags go to Kokkos; the rest are ours.
+    std::vector<char*> kokkos_args{ argv[0] };
+    std::vector<std::string> args;
+    for ( int i = 1; i < argc; ++i )
+    {
+        if ( std::strncmp( argv[i], "--kokkos-", 9 ) == 0 )
+            kokkos_args.push_back( argv[i] );
+        else
+            args.emplace_back( argv[i] );
+    }
+    if ( args.empty() )
+    {
+        std::fputs( usage, stderr );
+        return 2;
+    }
+    if ( args[0] == "--help" || args[0] == "-h" || args[0] == "help" )
+    {
+        std::fputs( usage, stdout );
+        return 0;
+    }
+    if ( args[0] == "--version" )
+    {
+        std::printf( "kmps %s (git %s, %s build, Kokkos %s)\n", KMPS_VERSION, KMPS_GIT_HASH, KMPS_BUILD_TYPE,
+                     kmps::kokkosVersionString().c_str() );
+        return 0;
+    }
+
+    if ( args[0] == "compare" )
+    {
+        std::vector<std::string> paths;
+        double tolerance = 1.0e-10;
+        for ( std::size_t i = 1; i < args.size(); ++i )
+        {
+            if ( args[i] == "--tolerance" )
+            {
+                if ( i + 1 >= args.size() )
+                    return fail( "--tolerance needs a value" );
+                char* end = nullptr;
+                tolerance = std::strtod( args[++i].c_str(), &end );
+                if ( *end != '\0' || !( tolerance >= 0.0 ) )
+                    return fail( "--tolerance: '" + args[i] + "' is not a non-negative number" );
+            }
+            else if ( args[i].rfind( "--", 0 ) == 0 )
+                return fail( "compare: unknown option '" + args[i] + "'" );
+            else
+                paths.push_back( args[i] );
+        }
+        if ( paths.size() != 2 )
+            return fail( "compare needs two runs or frame files (see kmps --help)" );
+        try
+        {
+            const auto d = kmps::compareRuns( paths[0], paths[1] );
+            kmps::printComparison( d, stdout );
+            return d.relative_max() > tolerance ? 1 : 0;
+        }
+        catch ( const std::exception& e )
+        {
+            return fail( e.what() );
+        }
+    }
+
+    if ( args[0] != "run" )
+        return fail( "unknown command '" + args[0] + "' (use run or compare; see kmps --help)" );
+
+    kmps::RunOptions options;
+    std::vector<std::string> overrides;
+    for ( std::size_t i = 1; i < args.size(); ++i )
+    {
+        const std::string& a = args[i];
+        auto value = [&]( const char* flag ) -> const std::string* {
+            if ( i + 1 >= args.size() )
+                return nullptr;
+            (void)flag;
+            return &args[++i];
+        };
+        if ( a == "--output-dir" || a == "--set" || a == "--backend" )
+        {
+            const std::string* v = value( a.c_str() );
+            if ( !v )
+                return fail( a + " needs a value" );
+            if ( a == "--output-dir" )
+                options.output_dir = *v;
+            else if ( a == "--set" )
+                overrides.push_back( *v );
+            else
+                options.backend = *v;
+        }
+        else if ( a == "--overwrite" )
+            options.overwrite = true;
+        else if ( a.rfind( "--", 0 ) == 0 )
+            return fail( "unknown option '" + a + "' (see kmps --help)" );
+        else if ( options.case_path.empty() )
+            options.case_path = a;
+        else
+            return fail( "run takes one case file; '" + a + "' is a second" );
+    }
+    if ( options.case_path.empty() )
+        return fail( "run needs a case file (see kmps --help)" );
+    if ( !std::filesystem::is_regular_file( options.case_path ) )
+        return fail( "case file '" + options.case_path + "' not found" );
+
+    kmps::Case c;
+    try
+    {
+        c = kmps::readCase( options.case_path, overrides );
+    }
+    catch ( const kmps::CaseError& e )
+    {
+        return fail( e.what() );
+    }
+    if ( options.output_dir.empty() )
+        options.output_dir = "output/" + std::filesystem::path( options.case_path ).stem().string();
+    if ( const auto why = kmps::checkOutputDir( options.output_dir, options.overwrite ); !why.empty() )
+        return fail( why );
+    const auto enabled = kmps::enabledBackends();
+    if ( options.backend.empty() )
+        options.backend = enabled.front();
+    bool known = false;
+    for ( const auto& b : enabled )
+        known = known || b == options.backend;
+    if ( !known )
+    {
+        try
+        {
+            kmps::createSolver( options.backend, c, {} );
+        }
+        catch ( const std::invalid_argument& e )
+        {
+            return fail( e.what() );
+        }
+    }
+
+    int kargc = static_cast<int>( kokkos_args.size() );
+    Kokkos::initialize( kargc, kokkos_args.data() );
+    int code = 0;
+    try
+    {
+        banner( options.backend );
+        code = kmps::runCase( c, options );
+    }
+    catch ( const std::exception& e )
+    {
+        std::fprintf( stderr, "kmps: %s\n", e.what() );
+        code = 1;
+    }
+    Kokkos::finalize();
+    return code;
+}

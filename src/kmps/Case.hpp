@@ -1,0 +1,104 @@
+#pragma once
+// A case: everything a run needs, resolved from a TOML case file (SI units inside, whatever the file used).
+#include <kmps/Weight.hpp>
+
+#include <array>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace kmps
+{
+
+enum class SourceKind
+{
+    Standard, // (n* - n0) / (dt^2 n0)
+    Improved, // Eq. 7 of Kakuda et al. (after Kondo & Koshizuka 2011)
+};
+
+using Vec3 = std::array<double, 3>;
+
+struct Box
+{
+    Vec3 lo{ 0.0, 0.0, 0.0 };
+    Vec3 hi{ 0.0, 0.0, 0.0 };
+};
+
+struct Probe
+{
+    std::string name;
+    Vec3 position{ 0.0, 0.0, 0.0 };
+};
+
+struct Case
+{
+    std::string title;
+    int dim = 2;
+
+    // [particles]
+    double l0 = 0.0; // initial particle spacing [m]
+
+    // [fluid]
+    double density = 0.0;   // rho0 [kg/m^3]
+    double viscosity = 0.0; // kinematic viscosity nu [m^2/s]
+    Vec3 gravity{ 0.0, 0.0, 0.0 };
+
+    // [method]
+    WeightKind weight = WeightKind::Logarithmic;
+    SourceKind source = SourceKind::Improved;
+    double velocity_radius = 4.0; // re / l0 for the viscosity Laplacian
+    double pressure_radius = 2.0; // re_bar / l0 for density, PPE and gradient
+    double beta = 0.5;            // Eq. 7
+    double gamma = 0.05;          // Eq. 7
+    double surface_threshold = 0.97;
+    bool clamp_negative_pressure = true;
+    double compressibility = 0.0; // [1/Pa]
+    bool collision = true;
+    double collision_distance = 0.5; // in l0
+    double restitution = 0.2;
+    int reorder_interval = 10; // steps between reorderings of the particles by cell
+
+    // [solver]
+    double cg_tolerance = 1.0e-8;
+    int cg_max_iterations = 2000;
+
+    // [time]
+    double end_time = 0.0;
+    double dt_max = 0.0;
+    double courant = 0.2;
+    double diffusion_number = 0.2;
+    int max_steps = 0; // 0: no limit
+
+    // [tank]: inner box from the origin to `tank_size`, open at the top (the last axis).
+    Vec3 tank_size{ 0.0, 0.0, 0.0 };
+    int wall_layers = 1;
+    int dummy_layers = 3;
+    double domain_top = 0.0; // how far above the tank the neighbor grid reaches [m]
+
+    std::vector<Box> water; // blocks of fluid, filled on the lattice
+
+    // [output]
+    double output_interval = 0.0;
+    int progress_interval = 50;
+    std::vector<Probe> probes;
+    double front_gap = 2.0; // in l0: a fluid particle further than this ahead of the body is a splash
+    double column_width = 0.0; // a, for the dimensionless front Z = z/a and time T = t sqrt(2g/a); 0: none
+};
+
+// An input error: one message naming the key and what is wrong with it.
+class CaseError : public std::runtime_error
+{
+  public:
+    using std::runtime_error::runtime_error;
+};
+
+// Reads and validates a case file as a whole; `overrides` are "key=value" pairs (TOML values, dotted keys)
+// applied before validation. Throws CaseError with every problem found, one per line.
+Case readCase( const std::string& path, const std::vector<std::string>& overrides = {} );
+
+// The fully resolved case as TOML, in SI units, to be written beside the output.
+std::string resolvedCaseToml( const Case& c );
+
+const char* sourceName( SourceKind kind );
+
+} // namespace kmps

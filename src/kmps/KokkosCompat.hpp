@@ -1,0 +1,53 @@
+#pragma once
+// Every difference between Kokkos / Kokkos Kernels 3.4 and 4.x that kmps meets lives here, so that the
+// physics reads the same on both.
+#include <Kokkos_Core.hpp>
+
+#include <string>
+
+namespace kmps
+{
+namespace math
+{
+#if KOKKOS_VERSION >= 30700
+using Kokkos::fabs;
+using Kokkos::log;
+using Kokkos::sqrt;
+#else
+using Kokkos::Experimental::fabs;
+using Kokkos::Experimental::log;
+using Kokkos::Experimental::sqrt;
+#endif
+} // namespace math
+
+// Kokkos::Profiling::ScopedRegion only arrived in Kokkos 4.1.
+class ScopedRegion
+{
+  public:
+    explicit ScopedRegion( const std::string& name )
+    {
+        Kokkos::Profiling::pushRegion( name );
+    }
+    ~ScopedRegion() { Kokkos::Profiling::popRegion(); }
+    ScopedRegion( const ScopedRegion& ) = delete;
+    ScopedRegion& operator=( const ScopedRegion& ) = delete;
+};
+
+// The command-line flag that sets the host thread count: renamed in Kokkos 3.7.
+inline const char* kokkosThreadsFlag()
+{
+#if KOKKOS_VERSION >= 30700
+    return "--kokkos-num-threads";
+#else
+    return "--kokkos-threads";
+#endif
+}
+
+inline std::string kokkosVersionString()
+{
+    const int v = KOKKOS_VERSION;
+    return std::to_string( v / 10000 ) + "." + std::to_string( v / 100 % 100 ) + "." +
+           std::to_string( v % 100 );
+}
+
+} // namespace kmps

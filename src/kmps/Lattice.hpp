@@ -1,0 +1,63 @@
+#pragma once
+// The constants of the MPS operators, n0 and lambda, taken on the initial lattice (square in 2D, cubic in 3D,
+// spacing l0) for one weight and one radius.
+#include <kmps/Weight.hpp>
+
+#include <cmath>
+
+namespace kmps
+{
+
+struct LatticeConstants
+{
+    double n0;     // Eq. 4 on the lattice: sum_j w(|r_j|)
+    double lambda; // Eq. 6: sum_j |r_j|^2 w(|r_j|) / sum_j w(|r_j|)  [m^2]
+};
+
+// re is given in units of l0 (the case file's radii are), so that lattice points on the circle r = re are
+// excluded exactly, as the strict r < re of the weight asks.
+inline LatticeConstants latticeConstants( const WeightKind kind, const int dim, const double l0,
+                                          const double re_over_l0 )
+{
+    const int m = static_cast<int>( std::ceil( re_over_l0 ) );
+    const int mz = dim == 3 ? m : 0;
+    const double re = re_over_l0 * l0;
+    double n0 = 0.0;
+    double r2w = 0.0;
+    for ( int k = -mz; k <= mz; ++k )
+        for ( int j = -m; j <= m; ++j )
+            for ( int i = -m; i <= m; ++i )
+            {
+                const double q2 = double( i * i + j * j + k * k );
+                if ( q2 == 0.0 || q2 >= re_over_l0 * re_over_l0 )
+                    continue;
+                const double r = std::sqrt( q2 ) * l0;
+                const double w = weight( kind, r, re );
+                n0 += w;
+                r2w += r * r * w;
+            }
+    return { n0, r2w / n0 };
+}
+
+} // namespace kmps
+
+namespace kmps
+{
+
+// One MPS operator: its weight, radius and lattice constants, as the kernels of Eq. 4-6 need them.
+struct Operator
+{
+    WeightKind weight;
+    int dim;
+    double re;     // [m]
+    double n0;     // Eq. 4 on the lattice
+    double lambda; // Eq. 6 [m^2]
+};
+
+inline Operator makeOperator( const WeightKind kind, const int dim, const double l0, const double re_over_l0 )
+{
+    const auto lattice = latticeConstants( kind, dim, l0, re_over_l0 );
+    return { kind, dim, re_over_l0 * l0, lattice.n0, lattice.lambda };
+}
+
+} // namespace kmps

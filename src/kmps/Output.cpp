@@ -1,0 +1,176 @@
+#include <kmps/Output.hpp>
+
+#include <hdf5.h>
+
+#include <cstdio>
+#include <stdexcept>
+
+namespace kmps
+{
+namespace
+{
+
+void check( const herr_t status, const std::string& what )
+{
+    if ( status < 0 )
+        throw std::runtime_error( "HDF5: " + what + " failed" );
+}
+
+template <class T>
+void writeDataset( const hid_t file, const char* name, const hid_t type, const T* data, const hsize_t rows,
+                   const hsize_t cols )
+{
+    const hsize_t dims[2] = { rows, cols };
+    const hid_t space = H5Screate_simple( cols > 1 ? 2 : 1, dims, nullptr );
+    const hid_t set = H5Dcreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+    if ( set < 0 )
+        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
+    check( H5Dwrite( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data ), std::string( "writing " ) + name );
+    H5Dclose( set );
+    H5Sclose( space );
+}
+
+template <class T>
+std::vector<T> readDataset( const hid_t file, const std::string& path, const char* name, const hid_t type,
+                            const hsize_t cols )
+{
+    const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
+    if ( set < 0 )
+        throw std::runtime_error( path + ": no dataset '" + name + "'" );
+    const hid_t space = H5Dget_space( set );
+    hsize_t dims[2] = { 0, 1 };
+    H5Sget_simple_extent_dims( space, dims, nullptr );
+    std::vector<T> data( dims[0] * cols );
+    check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
+    H5Sclose( space );
+    H5Dclose( set );
+    return data;
+}
+
+template <class T>
+void writeAttribute( const hid_t file, const char* name, const hid_t type, const T value )
+{
+    const hid_t space = H5Screate( H5S_SCALAR );
+    const hid_t attr = H5Acreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT );
+    check( H5Awrite( attr, type, &value ), std::string( "writing attribute " ) + name );
+    H5Aclose( attr );
+    H5Sclose( space );
+}
+
+template <class T>
+T readAttribute( const hid_t file, const std::string& path, const char* name, const hid_t type )
+{
+    T value{};
+    const hid_t attr = H5Aopen( file, name, H5P_DEFAULT );
+    if ( attr < 0 )
+        throw std::runtime_error( path + ": no attribute '" + name + "'" );
+    check( H5Aread( attr, type, &value ), path + ": reading attribute " + name );
+    H5Aclose( attr );
+    return value;
+}
+
+} // namespace
+
+void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step )
+{
+    // Written under a temporary name and renamed, so that a frame file is either whole or absent.
+    const std::string tmp = path + ".part";
+    const hid_t file = H5Fcreate( tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT );
+    if ( file < 0 )
+        throw std::runtime_error( "HDF5: cannot create " + tmp );
+    const hsize_t n = h.size();
+    writeDataset( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), n, 3 );
+    writeDataset( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), n, 3 );
+    writeDataset( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), n, 1 );
+    writeDataset( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), n, 1 );
+    writeDataset( file, "type", H5T_NATIVE_INT32, h.type.data(), n, 1 );
+    writeDataset( file, "id", H5T_NATIVE_INT64, h.id.data(), n, 1 );
+    writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
+    writeAttribute( file, "step", H5T_NATIVE_LONG, step );
+    writeAttribute( file, "dimension", H5T_NATIVE_INT, h.dim );
+    check( H5Fclose( file ), "closing " + tmp );
+    if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
+        throw std::runtime_error( "cannot rename " + tmp + " to " + path );
+}
+
+Frame readFrame( const std::string& path )
+{
+    // Silence HDF5's own error stack printing: a missing file is reported once, by us.
+    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
+    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
+    if ( file < 0 )
+        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    Frame f;
+    f.particles.x = readDataset<double>( file, path, "position", H5T_NATIVE_DOUBLE, 3 );
+    f.particles.u = readDataset<double>( file, path, "velocity", H5T_NATIVE_DOUBLE, 3 );
+    f.particles.p = readDataset<double>( file, path, "pressure", H5T_NATIVE_DOUBLE, 1 );
+    f.particles.density = readDataset<double>( file, path, "number_density", H5T_NATIVE_DOUBLE, 1 );
+    f.particles.type = readDataset<int>( file, path, "type", H5T_NATIVE_INT32, 1 );
+    f.particles.id = readDataset<std::int64_t>( file, path, "id", H5T_NATIVE_INT64, 1 );
+    f.time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
+    f.step = readAttribute<long>( file, path, "step", H5T_NATIVE_LONG );
+    f.particles.dim = readAttribute<int>( file, path, "dimension", H5T_NATIVE_INT );
+    H5Fclose( file );
+    return f;
+}
+
+void XdmfIndex::add( const std::string& relative_h5, const double time, const int n )
+{
+    _entries.push_back( { relative_h5, time, n } );
+    const std::string tmp = _path + ".part";
+    {
+        std::ofstream out( tmp );
+        out << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n"
+            << "  <Grid Name=\"kmps\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+        for ( const auto& e : _entries )
+        {
+            const std::string N = std::to_string( e.n );
+            auto item = [&]( const char* set, const std::string& dims, const char* type, int precision ) {
+                return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + type + "\" Precision=\"" +
+                       std::to_string( precision ) + "\" Format=\"HDF\">" + e.file + ":/" + set + "</DataItem>";
+            };
+            char time[32];
+            std::snprintf( time, sizeof time, "%.9g", e.time );
+            out << "   <Grid Name=\"particles\" GridType=\"Uniform\">\n"
+                << "    <Time Value=\"" << time << "\"/>\n"
+                << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N
+                << "\" NodesPerElement=\"1\"/>\n"
+                << "    <Geometry GeometryType=\"XYZ\">" << item( "position", N + " 3", "Float", 8 )
+                << "</Geometry>\n"
+                << "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">"
+                << item( "velocity", N + " 3", "Float", 8 ) << "</Attribute>\n"
+                << "    <Attribute Name=\"pressure\" AttributeType=\"Scalar\" Center=\"Node\">"
+                << item( "pressure", N, "Float", 8 ) << "</Attribute>\n"
+                << "    <Attribute Name=\"number_density\" AttributeType=\"Scalar\" Center=\"Node\">"
+                << item( "number_density", N, "Float", 8 ) << "</Attribute>\n"
+                << "    <Attribute Name=\"type\" AttributeType=\"Scalar\" Center=\"Node\">"
+                << item( "type", N, "Int", 4 ) << "</Attribute>\n"
+                << "    <Attribute Name=\"id\" AttributeType=\"Scalar\" Center=\"Node\">"
+                << item( "id", N, "Int", 8 ) << "</Attribute>\n"
+                << "   </Grid>\n";
+        }
+        out << "  </Grid>\n </Domain>\n</Xdmf>\n";
+    }
+    std::rename( tmp.c_str(), _path.c_str() );
+}
+
+CsvWriter::CsvWriter( const std::string& path, const std::vector<std::string>& columns )
+    : _out( path )
+{
+    if ( !_out )
+        throw std::runtime_error( "cannot write " + path );
+    for ( std::size_t k = 0; k < columns.size(); ++k )
+        _out << ( k ? "," : "" ) << columns[k];
+    _out << "\n";
+    _out.precision( 12 );
+}
+
+void CsvWriter::row( const std::vector<double>& values )
+{
+    for ( std::size_t k = 0; k < values.size(); ++k )
+        _out << ( k ? "," : "" ) << values[k];
+    _out << "\n";
+    _out.flush();
+}
+
+} // namespace kmps

@@ -1,0 +1,141 @@
+#pragma once
+// Stage 5, velocity and position update: the explicit prediction (viscosity, Eq. 6, and gravity), the optional
+// collision model, and the correction by the pressure gradient (stage 4, Eq. 5). Also the time step.
+#include <kmps/Lattice.hpp>
+#include <kmps/NeighborList.hpp>
+#include <kmps/Operators.hpp>
+#include <kmps/Particles.hpp>
+
+namespace kmps
+{
+
+// The largest fluid speed, for the CFL condition u_max dt / l0 <= C.
+template <class ExecutionSpace, class MemorySpace>
+double maxFluidSpeed( const ExecutionSpace& space, const Particles<MemorySpace>& s )
+{
+    const auto u = s.u;
+    const auto type = s.type;
+    double u2max = 0.0;
+    Kokkos::parallel_reduce(
+        "kmps::update::max_speed", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        KOKKOS_LAMBDA( const int i, double& m ) {
+            if ( type( i ) != Fluid )
+                return;
+            const double u2 = u( i, 0 ) * u( i, 0 ) + u( i, 1 ) * u( i, 1 ) + u( i, 2 ) * u( i, 2 );
+            // A NaN speed must not be lost by the comparison: it becomes +inf.
+            const double v = u2 == u2 ? u2 : 1.0e300;
+            if ( v > m )
+                m = v;
+        },
+        Kokkos::Max<double>( u2max ) );
+    return std::sqrt( u2max );
+}
+
+// u* = u + dt (nu <lap u> + g),  x* = x + dt u*, for fluid particles.
+template <class ExecutionSpace, class MemorySpace>
+void predict( const ExecutionSpace& space, const Operator& op, const double viscosity, const Vec3& g,
+              const double dt, Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
+              const Kokkos::View<double* [3], MemorySpace>& lap_u )
+{
+    ScopedRegion region( "kmps::update::predict" );
+    laplacian( space, op, s.x, list, s.u, lap_u, s.n );
+    const auto x = s.x;
+    const auto u = s.u;
+    const auto type = s.type;
+    const double nu = viscosity, g0 = g[0], g1 = g[1], g2 = g[2];
+    Kokkos::parallel_for(
+        "kmps::update::predict", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ), KOKKOS_LAMBDA( const int i ) {
+            if ( type( i ) != Fluid )
+                return;
+            const double gi[3] = { g0, g1, g2 };
+            for ( int a = 0; a < 3; ++a )
+            {
+                u( i, a ) += dt * ( nu * lap_u( i, a ) + gi[a] );
+                x( i, a ) += dt * u( i, a );
+            }
+        } );
+}
+
+// Collision model of standard MPS: a fluid pair closer than `distance` and approaching exchanges normal momentum
+// with restitution e (a wall or dummy partner does not move). Velocities are read before any is changed, so the
+// result does not depend on the order of the pairs.
+template <class ExecutionSpace, class MemorySpace>
+void collide( const ExecutionSpace& space, const double distance, const double restitution, const double dt,
+              Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
+              const Kokkos::View<double* [3], MemorySpace>& du )
+{
+    ScopedRegion region( "kmps::update::collision" );
+    const auto x = s.x;
+    const auto u = s.u;
+    const auto type = s.type;
+    const auto offsets = list.offsets;
+    const auto neighbors = list.neighbors;
+    const double d2 = distance * distance, e = restitution;
+    Kokkos::parallel_for(
+        "kmps::update::collision", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        KOKKOS_LAMBDA( const int i ) {
+            double dv[3] = { 0.0, 0.0, 0.0 };
+            if ( type( i ) == Fluid )
+                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                {
+                    const int j = neighbors( k );
+                    const double r[3] = { x( j, 0 ) - x( i, 0 ), x( j, 1 ) - x( i, 1 ), x( j, 2 ) - x( i, 2 ) };
+                    const double r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+                    if ( r2 >= d2 || r2 == 0.0 )
+                        continue;
+                    const double inv = 1.0 / math::sqrt( r2 );
+                    // Normal approach speed (positive when closing).
+                    double vn = 0.0;
+                    for ( int a = 0; a < 3; ++a )
+                        vn += ( u( i, a ) - u( j, a ) ) * r[a] * inv;
+                    if ( vn <= 0.0 )
+                        continue;
+                    // Equal masses share the impulse; a fixed partner takes none of it.
+                    const double share = type( j ) == Fluid ? 0.5 : 1.0;
+                    for ( int a = 0; a < 3; ++a )
+                        dv[a] -= share * ( 1.0 + e ) * vn * r[a] * inv;
+                }
+            for ( int a = 0; a < 3; ++a )
+                du( i, a ) = dv[a];
+        } );
+    Kokkos::parallel_for(
+        "kmps::update::collision_apply", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        KOKKOS_LAMBDA( const int i ) {
+            for ( int a = 0; a < 3; ++a )
+            {
+                u( i, a ) += du( i, a );
+                x( i, a ) += dt * du( i, a );
+            }
+        } );
+}
+
+// u = u* - (dt/rho0) <grad p>,  x = x* - (dt^2/rho0) <grad p>, for fluid particles (Eq. 5 at the predicted
+// positions, with the local minimum pressure).
+template <class ExecutionSpace, class MemorySpace>
+void correct( const ExecutionSpace& space, const Operator& op, const double density, const double dt,
+              Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
+              const Kokkos::View<double* [3], MemorySpace>& grad_p )
+{
+    {
+        ScopedRegion region( "kmps::gradient" );
+        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, s.n );
+    }
+    ScopedRegion region( "kmps::update::correct" );
+    const auto x = s.x;
+    const auto u = s.u;
+    const auto type = s.type;
+    const double f = dt / density;
+    Kokkos::parallel_for(
+        "kmps::update::correct", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ), KOKKOS_LAMBDA( const int i ) {
+            if ( type( i ) != Fluid )
+                return;
+            for ( int a = 0; a < 3; ++a )
+            {
+                const double du = -f * grad_p( i, a );
+                u( i, a ) += du;
+                x( i, a ) += dt * du;
+            }
+        } );
+}
+
+} // namespace kmps
