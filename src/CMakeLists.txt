@@ -1,5 +1,15 @@
+# The case reader uses toml++, which nvcc cannot parse (marzer/tomlplusplus#213): it is compiled for the host
+# alone and sees no Kokkos header.
+add_library(kmps_case STATIC kmps/Case.cpp)
+target_include_directories(kmps_case PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kmps_case PRIVATE tomlplusplus::tomlplusplus)
+set_target_properties(kmps_case PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(kmps_case PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
+  target_compile_options(kmps_case PRIVATE --host-only)
+endif()
+
 add_library(kmps
-  kmps/Case.cpp
   kmps/Compare.cpp
   kmps/Geometry.cpp
   kmps/Output.cpp
@@ -9,7 +19,7 @@ add_library(kmps
   kmps/SolverOpenMP.cpp
   kmps/SolverCuda.cpp)
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kmps PUBLIC Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 tomlplusplus::tomlplusplus)
+target_link_libraries(kmps PUBLIC kmps_case Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5)
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 add_executable(kmps_cli app/main.cpp)

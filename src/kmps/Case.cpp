@@ -280,7 +280,6 @@ void applyOverride( toml::table& root, const std::string& assignment )
         throw CaseError( "--set '" + assignment + "': expected key=value" );
     const std::string key = assignment.substr( 0, eq );
     const std::string text = assignment.substr( eq + 1 );
-    toml::node_view<toml::node> value;
     toml::table parsed;
     try
     {
@@ -383,7 +382,9 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
 
     c.tank_size = in.vector( "tank.size", dim, length_units, "length", std::nullopt );
     c.wall_layers = in.integer( "tank.wall_layers", c.wall_layers );
-    const int needed_layers = static_cast<int>( std::ceil( std::max( c.velocity_radius, c.pressure_radius ) ) ) - 1;
+    // A fluid particle half a spacing from the wall surface sees layers up to re; one more layer keeps a
+    // particle pushed towards the wall from seeing the end of it (the paper: wall + 3 dummy layers for 4 l0).
+    const int needed_layers = static_cast<int>( std::ceil( std::max( c.velocity_radius, c.pressure_radius ) - 1.0e-9 ) );
     c.dummy_layers = in.integer( "tank.dummy_layers", std::max( needed_layers - c.wall_layers, 0 ) );
     c.domain_top = in.quantity( "tank.headroom", length_units, "length", c.tank_size[dim - 1] );
 

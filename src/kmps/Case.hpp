@@ -1,6 +1,6 @@
 #pragma once
 // A case: everything a run needs, resolved from a TOML case file (SI units inside, whatever the file used).
-#include <kmps/Weight.hpp>
+#include <kmps/WeightKind.hpp>
 
 #include <array>
 #include <stdexcept>

@@ -119,7 +119,6 @@ class NeighborSearch
             KOKKOS_LAMBDA( const int c ) { insertionSort( particles, offsets( c ), offsets( c + 1 ) ); } );
     }
 
-  private:
     // The cell list as a kernel sees it.
     struct CellGrid
     {
@@ -168,6 +167,9 @@ class NeighborSearch
         return c < ncell ? c : ncell - 1;
     }
 
+  public:
+    // The CSR list from the cell list just built. (Public because nvcc refuses device lambdas in private member
+    // functions.)
     void buildList( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list )
     {
         if ( static_cast<int>( list.offsets.extent( 0 ) ) != n + 1 )
@@ -202,6 +204,7 @@ class NeighborSearch
             } );
     }
 
+  private:
     int _dim;
     double _radius;
     double _lo[3];

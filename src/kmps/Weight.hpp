@@ -1,19 +1,10 @@
 #pragma once
 // Weight functions of MPS: w(r) for r < re, and 0 for r >= re (strict).
 #include <kmps/KokkosCompat.hpp>
-
-#include <optional>
-#include <string>
+#include <kmps/WeightKind.hpp>
 
 namespace kmps
 {
-
-enum class WeightKind
-{
-    Standard,       // Koshizuka & Oka (1996): re/r - 1
-    Logarithmic,    // Kakuda et al., Eq. 3: log(re/r)
-    KondoKoshizuka, // Kondo & Koshizuka (2011): re/r + r/re - 2
-};
 
 // Two particles closer than this fraction of re are treated as being at that distance: all three weights are
 // singular at r = 0 and a coincident pair must not produce inf.
@@ -35,31 +26,6 @@ double weight( const WeightKind kind, const double r, const double re )
         return re / rr + rr / re - 2.0;
     }
     return 0.0;
-}
-
-inline std::optional<WeightKind> weightFromName( const std::string& name )
-{
-    if ( name == "standard" )
-        return WeightKind::Standard;
-    if ( name == "log" )
-        return WeightKind::Logarithmic;
-    if ( name == "kondo_koshizuka" )
-        return WeightKind::KondoKoshizuka;
-    return std::nullopt;
-}
-
-inline const char* weightName( const WeightKind kind )
-{
-    switch ( kind )
-    {
-    case WeightKind::Standard:
-        return "standard";
-    case WeightKind::Logarithmic:
-        return "log";
-    case WeightKind::KondoKoshizuka:
-        return "kondo_koshizuka";
-    }
-    return "?";
 }
 
 } // namespace kmps

@@ -173,8 +173,8 @@ class Solver : public SolverBase
         return r;
     }
 
-  private:
-    // Renumbers the particles in cell order, for memory locality; ids go with them.
+    // Renumbers the particles in cell order, for memory locality; ids go with them. (Public because nvcc refuses
+    // device lambdas in private member functions.)
     void reorder( const ExecutionSpace& space )
     {
         ScopedRegion region( "kmps::reorder" );
@@ -200,6 +200,7 @@ class Solver : public SolverBase
         std::swap( _s, _spare );
     }
 
+  private:
     Case _case;
     Operator _op_velocity, _op_pressure;
     Particles<memory> _s, _spare;

@@ -1,0 +1,71 @@
+#pragma once
+// Every typed test runs once per enabled backend; the suite name carries it ("Neighbors/OpenMP.Random"), so
+// ctest can run each backend (and OpenMP at 1 and 2 threads) as its own test.
+#include <kmps/Particles.hpp>
+
+#include <Kokkos_Core.hpp>
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace kmps::test
+{
+
+#if defined( KOKKOS_ENABLE_SERIAL ) && defined( KOKKOS_ENABLE_OPENMP ) && defined( KOKKOS_ENABLE_CUDA )
+using Backends = ::testing::Types<Kokkos::Serial, Kokkos::OpenMP, Kokkos::Cuda>;
+#elif defined( KOKKOS_ENABLE_SERIAL ) && defined( KOKKOS_ENABLE_OPENMP )
+using Backends = ::testing::Types<Kokkos::Serial, Kokkos::OpenMP>;
+#elif defined( KOKKOS_ENABLE_SERIAL ) && defined( KOKKOS_ENABLE_CUDA )
+using Backends = ::testing::Types<Kokkos::Serial, Kokkos::Cuda>;
+#elif defined( KOKKOS_ENABLE_OPENMP )
+using Backends = ::testing::Types<Kokkos::OpenMP>;
+#else
+using Backends = ::testing::Types<Kokkos::Serial>;
+#endif
+
+struct BackendName
+{
+    template <class T>
+    static std::string GetName( int )
+    {
+        return T::name();
+    }
+};
+
+template <class ExecutionSpace>
+using Memory = Kokkos::Device<ExecutionSpace, typename ExecutionSpace::memory_space>;
+
+// The kmps name of a backend, as createSolver takes it.
+template <class ExecutionSpace>
+std::string backendName()
+{
+    std::string s = ExecutionSpace::name();
+    for ( auto& ch : s )
+        ch = static_cast<char>( std::tolower( ch ) );
+    return s;
+}
+
+// A square (2D) or cubic (3D) lattice of fluid particles, n per axis, spacing l0, centred cells.
+inline HostParticles lattice( const int dim, const int n, const double l0 )
+{
+    HostParticles h;
+    h.dim = dim;
+    const int nz = dim == 3 ? n : 1;
+    for ( int k = 0; k < nz; ++k )
+        for ( int j = 0; j < n; ++j )
+            for ( int i = 0; i < n; ++i )
+            {
+                h.x.insert( h.x.end(), { ( i + 0.5 ) * l0, ( j + 0.5 ) * l0, dim == 3 ? ( k + 0.5 ) * l0 : 0.0 } );
+                h.type.push_back( Fluid );
+                h.id.push_back( static_cast<std::int64_t>( h.id.size() ) );
+            }
+    return h;
+}
+
+template <class View>
+auto toHostView( const View& v )
+{
+    return Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), v );
+}
+
+} // namespace kmps::test

@@ -1,0 +1,100 @@
+// Stage 1: the cell-list neighbor search equals an O(N^2) brute force, rows sorted.
+#include <kmps/NeighborList.hpp>
+
+#include "Harness.hpp"
+
+#include <random>
+#include <vector>
+
+using namespace kmps;
+
+template <class ExecutionSpace>
+class Neighbors : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( Neighbors, test::Backends, test::BackendName );
+
+TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 12345 );
+    for ( int dim : { 2, 3 } )
+        for ( double radius : { 0.024, 0.048 } )
+        {
+            const int n = dim == 2 ? 3000 : 4000;
+            Box box;
+            for ( int d = 0; d < dim; ++d )
+                box.hi[d] = dim == 2 ? 0.5 : 0.25;
+            // Some particles outside the grid: they are clamped into border cells and must still be found.
+            std::uniform_real_distribution<double> u( -0.05, 1.05 );
+            HostParticles h;
+            for ( int i = 0; i < n; ++i )
+            {
+                for ( int d = 0; d < 3; ++d )
+                    h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
+                h.type.push_back( Fluid );
+                h.id.push_back( i );
+            }
+            auto s = toDevice<mem>( h );
+            NeighborSearch<exec, mem> search( box, dim, radius );
+            NeighborList<mem> list;
+            search.build( exec(), s.x, s.n, list );
+            const auto offsets = test::toHostView( list.offsets );
+            const auto neighbors = test::toHostView( list.neighbors );
+            long total = 0;
+            for ( int i = 0; i < n; ++i )
+            {
+                std::vector<int> expected;
+                for ( int j = 0; j < n; ++j )
+                {
+                    if ( j == i )
+                        continue;
+                    const double dx = h.x[3 * j] - h.x[3 * i], dy = h.x[3 * j + 1] - h.x[3 * i + 1],
+                                 dz = h.x[3 * j + 2] - h.x[3 * i + 2];
+                    if ( dx * dx + dy * dy + dz * dz < radius * radius )
+                        expected.push_back( j );
+                }
+                const std::vector<int> got( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+                ASSERT_EQ( got, expected ) << dim << "D radius " << radius << " particle " << i;
+                total += static_cast<long>( expected.size() );
+            }
+            EXPECT_GT( total, 10L * n ) << "the test must exercise real neighborhoods";
+        }
+}
+
+TYPED_TEST( Neighbors, CellListHoldsEveryParticleOnceInIndexOrder )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 7 );
+    std::uniform_real_distribution<double> u( 0.0, 1.0 );
+    HostParticles h;
+    const int n = 2000;
+    for ( int i = 0; i < n; ++i )
+    {
+        h.x.insert( h.x.end(), { u( rng ), u( rng ), 0.0 } );
+        h.type.push_back( Fluid );
+        h.id.push_back( i );
+    }
+    Box box;
+    box.hi = { 1.0, 1.0, 0.0 };
+    auto s = toDevice<mem>( h );
+    NeighborSearch<exec, mem> search( box, 2, 0.05 );
+    search.buildCells( exec(), s.x, n );
+    const auto offsets = test::toHostView( search.cellOffsets() );
+    const auto particles = test::toHostView( search.cellParticles() );
+    std::vector<int> seen( n, 0 );
+    for ( int c = 0; c < search.numCells(); ++c )
+        for ( int k = offsets( c ); k < offsets( c + 1 ); ++k )
+        {
+            ++seen[particles( k )];
+            if ( k > offsets( c ) )
+            {
+                EXPECT_LT( particles( k - 1 ), particles( k ) );
+            }
+        }
+    EXPECT_EQ( offsets( search.numCells() ), n );
+    for ( int i = 0; i < n; ++i )
+        EXPECT_EQ( seen[i], 1 );
+}

@@ -1,0 +1,67 @@
+// Eq. 5 and Eq. 6 on polynomial fields at the interior of a lattice: exact for a linear gradient and a
+// quadratic Laplacian, with n0 and lambda from the same lattice.
+#include <kmps/NeighborList.hpp>
+#include <kmps/Operators.hpp>
+
+#include "Harness.hpp"
+
+using namespace kmps;
+
+template <class ExecutionSpace>
+class Operators : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( Operators, test::Backends, test::BackendName );
+
+TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+        for ( double re : { 2.0, 4.0 } )
+            for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+            {
+                const int n = dim == 2 ? 15 : 11;
+                auto h = test::lattice( dim, n, l0 );
+                const int np = h.size();
+                // phi = 3 + 2x - 5y + 7z, and q = (x^2 + 2 y^2 + 3 z^2, x y, 0): lap q = (2 + 4 + 6 [3D], 0, 0).
+                h.p.resize( np );
+                h.u.resize( 3 * np );
+                for ( int i = 0; i < np; ++i )
+                {
+                    const double x = h.x[3 * i], y = h.x[3 * i + 1], z = h.x[3 * i + 2];
+                    h.p[i] = 3.0 + 2.0 * x - 5.0 * y + 7.0 * z;
+                    h.u[3 * i] = x * x + 2.0 * y * y + 3.0 * z * z;
+                    h.u[3 * i + 1] = x * y;
+                    h.u[3 * i + 2] = 0.0;
+                }
+                auto s = toDevice<mem>( h );
+                Box box;
+                for ( int d = 0; d < dim; ++d )
+                    box.hi[d] = n * l0;
+                NeighborSearch<exec, mem> search( box, dim, re * l0 );
+                NeighborList<mem> list;
+                search.build( exec(), s.x, np, list );
+                const Operator op = makeOperator( kind, dim, l0, re );
+                Kokkos::View<double* [3], mem> grad( "grad", np ), grad_min( "grad_min", np ), lap( "lap", np );
+                gradient( exec(), op, s.x, s.type, list, s.p, false, grad, np );
+                gradient( exec(), op, s.x, s.type, list, s.p, true, grad_min, np );
+                laplacian( exec(), op, s.x, list, s.u, lap, np );
+                const auto g = test::toHostView( grad );
+                const auto gm = test::toHostView( grad_min );
+                const auto l = test::toHostView( lap );
+                const int c = n / 2;
+                const int i = dim == 3 ? ( c * n + c ) * n + c : c * n + c;
+                const double expect_g[3] = { 2.0, -5.0, dim == 3 ? 7.0 : 0.0 };
+                for ( int a = 0; a < 3; ++a )
+                {
+                    EXPECT_NEAR( g( i, a ), expect_g[a], 1.0e-9 ) << dim << "D re " << re << " axis " << a;
+                    // With the local minimum phi_hat the lattice sum of (r_j - r_i) w / r^2 still vanishes.
+                    EXPECT_NEAR( gm( i, a ), expect_g[a], 1.0e-9 ) << dim << "D re " << re << " axis " << a;
+                }
+                EXPECT_NEAR( l( i, 0 ), dim == 3 ? 12.0 : 6.0, 1.0e-8 ) << dim << "D re " << re << " "
+                                                                        << weightName( kind );
+                EXPECT_NEAR( l( i, 1 ), 0.0, 1.0e-8 );
+            }
+}

@@ -1,0 +1,139 @@
+// Stage 3: the PPE source (Eq. 7 and its limits) and the scaled CG against Eigen on the same assembled matrix.
+#include <kmps/Density.hpp>
+#include <kmps/Geometry.hpp>
+#include <kmps/NeighborList.hpp>
+#include <kmps/PressurePoisson.hpp>
+#include <kmps/ScaledCG.hpp>
+
+#include "Harness.hpp"
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/SparseCore>
+
+#include <random>
+
+using namespace kmps;
+
+TEST( Source, ImprovedWithBetaGammaOneIsStandardExactly )
+{
+    std::mt19937 rng( 3 );
+    std::uniform_real_distribution<double> u( 0.8, 1.2 );
+    const double n0 = 4.158883083359672;
+    for ( int k = 0; k < 1000; ++k )
+    {
+        const double ns = u( rng ) * n0, nk = u( rng ) * n0, np = u( rng ) * n0, dt = 1.0e-4 * u( rng );
+        EXPECT_EQ( improvedSource( ns, nk, np, n0, 1.0, 1.0, dt ), standardSource( ns, n0, dt ) );
+    }
+}
+
+TEST( Source, LimitsOfEq7 )
+{
+    const double n0 = 22.0, dt = 2.0e-4;
+    const double ns = 22.3, nk = 21.9, np = 21.7;
+    // A particle that has sat at n0 (n^k = n^{k-1} = n0): every (beta, gamma) gives the standard source.
+    for ( double beta : { 0.0, 0.5, 1.0 } )
+        for ( double gamma : { 0.0, 0.05, 1.0 } )
+            EXPECT_NEAR( improvedSource( ns, n0, n0, n0, beta, gamma, dt ), standardSource( ns, n0, dt ),
+                         1.0e-12 * std::abs( standardSource( ns, n0, dt ) ) );
+    // beta = 1, gamma = 0: only the change over the prediction, n* - n^k.
+    EXPECT_NEAR( improvedSource( ns, nk, np, n0, 1.0, 0.0, dt ), ( ns - nk ) / ( dt * dt * n0 ), 1.0e-6 );
+    // beta = gamma = 0: the second difference n* - 2 n^k + n^{k-1}.
+    EXPECT_NEAR( improvedSource( ns, nk, np, n0, 0.0, 0.0, dt ), ( ns - 2.0 * nk + np ) / ( dt * dt * n0 ), 1.0e-6 );
+    // The paper's (0.5, 0.05), term by term.
+    const double expect = ( 0.5 * ( ns - 2.0 * nk + np ) + 0.45 * ( ns - nk ) + 0.05 * ( ns - n0 ) ) / ( dt * dt * n0 );
+    EXPECT_NEAR( improvedSource( ns, nk, np, n0, 0.5, 0.05, dt ), expect, 1.0e-9 * std::abs( expect ) );
+}
+
+template <class ExecutionSpace>
+class PressureSolve : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( PressureSolve, test::Backends, test::BackendName );
+
+// A still-water tank with jittered fluid: surface particles, walls and dummies all occur.
+TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( int dim : { 2, 3 } )
+    {
+        Case c;
+        c.dim = dim;
+        c.l0 = 0.01;
+        c.density = 1000.0;
+        c.tank_size = dim == 2 ? Vec3{ 0.3, 0.3, 0.0 } : Vec3{ 0.12, 0.12, 0.15 };
+        c.domain_top = 0.1;
+        Box water;
+        water.hi = dim == 2 ? Vec3{ 0.3, 0.2, 0.0 } : Vec3{ 0.12, 0.12, 0.1 };
+        c.water = { water };
+        auto h = generateParticles( c );
+        std::mt19937 rng( 11 );
+        std::uniform_real_distribution<double> jitter( -0.08 * c.l0, 0.08 * c.l0 );
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] == Fluid )
+                for ( int d = 0; d < dim; ++d )
+                    h.x[3 * i + d] += jitter( rng );
+        auto s = toDevice<mem>( h );
+        NeighborSearch<exec, mem> search( domainBox( c ), dim, 2.0 * c.l0 );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, s.n, list );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, 2.0 );
+        Kokkos::View<double*, mem> n_star( "n_star", s.n );
+        numberDensity( exec(), op, s.x, list, n_star, s.n );
+        const PressureParameters par{ SourceKind::Standard, 1.0, 1.0, 0.97, 1000.0, 1.0e-9 };
+        const double dt = 1.0e-3;
+        auto system = assemblePressure( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
+
+        Kokkos::View<double*, mem> p( "p", s.n );
+        ScaledCG<exec, mem> cg( 1.0e-12, 5000 );
+        const SolveInfo info = cg.solve( system.A, system.b, p );
+        EXPECT_TRUE( info.converged ) << info.residual;
+        EXPECT_GT( info.iterations, 5 );
+
+        // The same matrix into Eigen.
+        const auto row_map = test::toHostView( system.A.graph.row_map );
+        const auto entries = test::toHostView( system.A.graph.entries );
+        const auto values = test::toHostView( system.A.values );
+        const auto b = test::toHostView( system.b );
+        const auto unknown = test::toHostView( system.unknown );
+        std::vector<Eigen::Triplet<double>> triplets;
+        int unknowns = 0;
+        for ( int i = 0; i < s.n; ++i )
+        {
+            unknowns += unknown( i );
+            for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
+            {
+                triplets.emplace_back( i, entries( k ), values( k ) );
+                if ( k > row_map( i ) )
+                {
+                    ASSERT_LT( entries( k - 1 ), entries( k ) ) << "row " << i << " sorted";
+                }
+            }
+        }
+        EXPECT_GT( unknowns, 100 );
+        EXPECT_LT( unknowns, s.n );
+        Eigen::SparseMatrix<double> A( s.n, s.n );
+        A.setFromTriplets( triplets.begin(), triplets.end() );
+        const Eigen::SparseMatrix<double> At = A.transpose();
+        EXPECT_LT( ( A - At ).norm(), 1.0e-12 * A.norm() ) << "symmetric";
+        Eigen::VectorXd rhs( s.n );
+        for ( int i = 0; i < s.n; ++i )
+            rhs( i ) = b( i );
+        Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> eigen;
+        eigen.setTolerance( 1.0e-14 );
+        eigen.setMaxIterations( 20000 );
+        eigen.compute( A );
+        const Eigen::VectorXd reference = eigen.solve( rhs );
+        ASSERT_EQ( eigen.info(), Eigen::Success );
+        const auto ph = test::toHostView( p );
+        double diff = 0.0, norm = 0.0, pmax = 0.0;
+        for ( int i = 0; i < s.n; ++i )
+        {
+            diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+            norm += reference( i ) * reference( i );
+            pmax = std::max( pmax, reference( i ) );
+        }
+        EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D";
+        EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
+    }
+}

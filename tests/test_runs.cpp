@@ -1,0 +1,157 @@
+// Whole runs through the solver: still water (hydrostatics), the 2D dam break, reproducibility, and a frame
+// written to HDF5 and read back.
+#include <kmps/Case.hpp>
+#include <kmps/Geometry.hpp>
+#include <kmps/Output.hpp>
+#include <kmps/Solver.hpp>
+
+#include "Harness.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+using namespace kmps;
+
+namespace
+{
+Case caseFile( const std::string& name, const std::vector<std::string>& overrides = {} )
+{
+    return readCase( std::string( KMPS_CASES_DIR ) + "/" + name, overrides );
+}
+int countFluid( const HostParticles& h )
+{
+    int n = 0;
+    for ( int t : h.type )
+        n += t == Fluid;
+    return n;
+}
+} // namespace
+
+template <class ExecutionSpace>
+class Runs : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( Runs, test::Backends, test::BackendName );
+
+// The floor pressure of a still layer H deep, averaged over 0.3-0.8 s (after the start-up transient), is
+// rho g H within 2 %; so is the pressure at mid-depth, rho g H / 2.
+TYPED_TEST( Runs, HydrostaticStillWater2D )
+{
+    const Case c = caseFile( "still_water_2d.toml" );
+    auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
+    double floor = 0.0, mid = 0.0;
+    int samples = 0;
+    while ( solver->time() < 0.8 )
+    {
+        solver->step();
+        if ( solver->time() > 0.3 )
+        {
+            const auto probes = solver->probes();
+            floor += probes[0].average;
+            mid += probes[1].average;
+            ++samples;
+        }
+    }
+    const double g = 9.81, H = 0.3;
+    floor /= samples;
+    mid /= samples;
+    EXPECT_NEAR( floor / ( c.density * g * H ), 1.0, 0.02 ) << "floor " << floor << " Pa";
+    EXPECT_NEAR( mid / ( c.density * g * H / 2 ), 1.0, 0.02 ) << "mid-depth " << mid << " Pa";
+}
+
+// The paper's 2D dam break to t = 0.3 s: finite, fluid count conserved, the front advancing.
+TYPED_TEST( Runs, DamBreak2DTo0p3s )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles initial = generateParticles( c );
+    ASSERT_EQ( countFluid( initial ), 1458 ) << "27 x 54 fluid particles, as in the paper";
+    auto solver = createSolver( test::backendName<TypeParam>(), c, initial );
+    double front = solver->front().x_max, front_at_01 = 0.0;
+    while ( solver->time() < 0.3 )
+    {
+        const StepInfo info = solver->step();
+        ASSERT_TRUE( info.cg.converged ) << "step " << info.step;
+        if ( front_at_01 == 0.0 && solver->time() >= 0.1 )
+            front_at_01 = solver->front().x_max;
+    }
+    const HostParticles end = solver->snapshot();
+    EXPECT_EQ( countFluid( end ), 1458 );
+    for ( double v : end.x )
+        ASSERT_TRUE( std::isfinite( v ) );
+    for ( double v : end.p )
+        ASSERT_TRUE( std::isfinite( v ) );
+    const double a = 0.324;
+    const double z = solver->front().x_max;
+    EXPECT_GT( front_at_01, front + 0.5 * c.l0 ) << "the front moves by t = 0.1 s";
+    EXPECT_GT( z, front_at_01 + 0.1 ) << "and keeps moving";
+    // By t = 0.3 s (T = 2.33) the column has spread: Martin & Moyce measured Z = 2.6-2.8 there.
+    EXPECT_GT( ( z + 0.5 * c.l0 ) / a, 2.0 );
+    EXPECT_LT( ( z + 0.5 * c.l0 ) / a, 4.0 );
+}
+
+// Same backend, same thread count: the same bits, run to run.
+TYPED_TEST( Runs, BitIdenticalRunToRun )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles initial = generateParticles( c );
+    HostParticles result[2];
+    for ( auto& r : result )
+    {
+        auto solver = createSolver( test::backendName<TypeParam>(), c, initial );
+        for ( int k = 0; k < 60; ++k )
+            solver->step();
+        r = solver->snapshot();
+    }
+    EXPECT_EQ( result[0].x, result[1].x );
+    EXPECT_EQ( result[0].u, result[1].u );
+    EXPECT_EQ( result[0].p, result[1].p );
+}
+
+TEST( Frames, HDF5RoundTrip )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    HostParticles h = generateParticles( c );
+    for ( int i = 0; i < h.size(); ++i )
+    {
+        h.p[i] = 0.5 * i;
+        h.density[i] = 1.0 + 1.0e-3 * i;
+        h.u[3 * i + 1] = -1.0e-2 * i;
+    }
+    const auto dir = std::filesystem::temp_directory_path() / "kmps_frame_test";
+    std::filesystem::create_directories( dir );
+    const std::string path = ( dir / "frame.h5" ).string();
+    writeFrame( path, h, 0.125, 42 );
+    const Frame f = readFrame( path );
+    EXPECT_EQ( f.time, 0.125 );
+    EXPECT_EQ( f.step, 42 );
+    EXPECT_EQ( f.particles.dim, 2 );
+    EXPECT_EQ( f.particles.x, h.x );
+    EXPECT_EQ( f.particles.u, h.u );
+    EXPECT_EQ( f.particles.p, h.p );
+    EXPECT_EQ( f.particles.density, h.density );
+    EXPECT_EQ( f.particles.type, h.type );
+    EXPECT_EQ( f.particles.id, h.id );
+    EXPECT_FALSE( std::filesystem::exists( path + ".part" ) );
+    std::filesystem::remove_all( dir );
+}
+
+TEST( Geometry, TankLayersAndCounts )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles h = generateParticles( c );
+    int wall = 0, dummy = 0;
+    double ymin = 1.0;
+    for ( int i = 0; i < h.size(); ++i )
+    {
+        wall += h.type[i] == Wall;
+        dummy += h.type[i] == Dummy;
+        ymin = std::min( ymin, h.x[3 * i + 1] );
+    }
+    // 1 wall + 3 dummy layers below the floor: the lowest centre is 3.5 l0 under it.
+    EXPECT_NEAR( ymin, -3.5 * c.l0, 1.0e-12 );
+    // Inner tank 135 x 80 cells: the wall layer is the floor (135 + 2 corners) plus two sides of 80.
+    EXPECT_EQ( wall, 137 + 2 * 80 );
+    // Everything else of the (135 + 8) x (80 + 4) lattice outside the inner tank is dummy.
+    EXPECT_EQ( wall + dummy, 143 * 84 - 135 * 80 );
+}

@@ -1,0 +1,86 @@
+// Weights (Eq. 3 and the two others) and the lattice constants n0 and lambda.
+#include <kmps/Density.hpp>
+#include <kmps/Lattice.hpp>
+#include <kmps/NeighborList.hpp>
+
+#include "Harness.hpp"
+
+#include <cmath>
+
+using namespace kmps;
+
+TEST( Weight, Formulas )
+{
+    const double re = 4.0;
+    EXPECT_DOUBLE_EQ( weight( WeightKind::Logarithmic, 1.0, re ), std::log( 4.0 ) );
+    EXPECT_DOUBLE_EQ( weight( WeightKind::Standard, 1.0, re ), 3.0 );
+    EXPECT_DOUBLE_EQ( weight( WeightKind::KondoKoshizuka, 1.0, re ), 4.0 + 0.25 - 2.0 );
+    for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+    {
+        EXPECT_EQ( weight( kind, re, re ), 0.0 ) << "strict r < re";
+        EXPECT_EQ( weight( kind, 1.5 * re, re ), 0.0 );
+        EXPECT_NEAR( weight( kind, re * ( 1.0 - 1.0e-12 ), re ), 0.0, 1.0e-10 ) << "continuous at re";
+        EXPECT_TRUE( std::isfinite( weight( kind, 0.0, re ) ) ) << "a coincident pair gives no inf";
+        EXPECT_GT( weight( kind, 0.5, re ), weight( kind, 1.0, re ) ) << "decreasing";
+    }
+}
+
+TEST( Lattice, ConstantsFromTheIssue )
+{
+    // Square lattice, log weight, re = 4 l0; cubic lattice, log weight, re = 2 l0 (values in units of l0).
+    const auto a = latticeConstants( WeightKind::Logarithmic, 2, 1.0, 4.0 );
+    EXPECT_NEAR( a.n0, 22.376847, 5.0e-7 );
+    EXPECT_NEAR( a.lambda, 4.435862, 5.0e-7 );
+    const auto b = latticeConstants( WeightKind::Logarithmic, 3, 1.0, 2.0 );
+    EXPECT_NEAR( b.n0, 9.468494, 5.0e-7 );
+    EXPECT_NEAR( b.lambda, 1.682299, 5.0e-7 );
+}
+
+TEST( Lattice, HandCountedStandardWeight )
+{
+    // 2D, re = 2 l0, standard weight: 4 neighbors at 1 (w = 1), 4 at sqrt 2 (w = sqrt2 - 1); r = 2 excluded.
+    const auto c = latticeConstants( WeightKind::Standard, 2, 1.0, 2.0 );
+    const double w2 = 2.0 / std::sqrt( 2.0 ) - 1.0;
+    EXPECT_NEAR( c.n0, 4.0 + 4.0 * w2, 1.0e-14 );
+    EXPECT_NEAR( c.lambda, ( 4.0 + 4.0 * 2.0 * w2 ) / ( 4.0 + 4.0 * w2 ), 1.0e-14 );
+    // lambda scales with l0^2, n0 not at all.
+    const auto d = latticeConstants( WeightKind::Standard, 2, 0.012, 2.0 );
+    EXPECT_NEAR( d.n0, c.n0, 1.0e-12 );
+    EXPECT_NEAR( d.lambda, c.lambda * 0.012 * 0.012, 1.0e-18 );
+}
+
+template <class ExecutionSpace>
+class Density : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( Density, test::Backends, test::BackendName );
+
+// Eq. 4 by the kernels at an interior lattice particle equals the lattice n0, for each weight, radius and dim.
+TYPED_TEST( Density, InteriorOfALatticeIsN0 )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.01;
+    for ( int dim : { 2, 3 } )
+        for ( double re : { 2.0, 4.0 } )
+            for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+            {
+                const int n = 11;
+                auto h = test::lattice( dim, n, l0 );
+                auto s = toDevice<mem>( h );
+                Box box;
+                for ( int d = 0; d < dim; ++d )
+                    box.hi[d] = n * l0;
+                NeighborSearch<exec, mem> search( box, dim, re * l0 );
+                NeighborList<mem> list;
+                search.build( exec(), s.x, s.n, list );
+                const Operator op = makeOperator( kind, dim, l0, re );
+                numberDensity( exec(), op, s.x, list, s.density, s.n );
+                const auto density = test::toHostView( s.density );
+                const int c = n / 2;
+                const int centre = dim == 3 ? ( c * n + c ) * n + c : c * n + c;
+                EXPECT_NEAR( density( centre ), op.n0, 1.0e-12 * op.n0 )
+                    << dim << "D re = " << re << " " << weightName( kind );
+                EXPECT_LT( density( 0 ), op.n0 ) << "a corner particle sees fewer neighbors";
+            }
+}
