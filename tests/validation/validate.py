@@ -1,0 +1,294 @@
+#!/usr/bin/env python3
+"""Validation of kmps against experiment and theory: the figures and tables of README.md.
+
+    validate.py front       --kmps BIN --out DIR [--max-rms F]   leading edge vs Martin & Moyce (1952)
+    validate.py oscillation --kmps BIN --out DIR [--min-ratio F] probe pressure smoothness per scheme
+    validate.py hydrostatic --kmps BIN --out DIR [--max-error F] still water, 2D (and 3D with --3d)
+    validate.py volume      RUN_DIR                              number density and fluid count drift
+    validate.py all         --kmps BIN --out DIR --figures DIR   everything above, with PNG plots
+
+Each check runs kmps itself, prints its figures and exits 1 when a limit is passed. Nothing here is fitted to
+the experiment: the only constant applied to it is the gate-release shift stated with the data.
+"""
+import argparse
+import csv
+import glob
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TOP = os.path.dirname(os.path.dirname(HERE))
+CASES = os.path.join(TOP, "cases")
+DATA = os.path.join(HERE, "..", "data", "martin_moyce_1952_surge_front_n2.csv")
+
+# Martin & Moyce's clock includes the release of the gate; the data's own note gives the shift that published
+# comparisons apply to simulated time for it: T_experiment = T_simulation + 0.175. A fixed constant, not fitted.
+GATE_SHIFT_T = 0.175
+
+# The three schemes of the paper's Fig. 4 and 8b; everything else (radii, tank, dt) is the case file's.
+SCHEMES = {
+    "standard": ["method.weight=standard", "method.source=standard"],
+    "log": ["method.weight=log", "method.source=standard"],
+    "log+eq7": ["method.weight=log", "method.source=improved"],
+}
+LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)"}
+
+
+def run_kmps(kmps, case, out, sets, threads=2):
+    cmd = [kmps, "run", case, "--output-dir", out, "--overwrite"]
+    for s in sets:
+        cmd += ["--set", s]
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_PROC_BIND="false")
+    r = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        sys.stderr.write(r.stdout)
+        raise SystemExit(f"validate: kmps failed on {case} ({' '.join(sets)})")
+    return out
+
+
+def read_csv(path):
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def experiment():
+    rows = [l for l in open(DATA) if l.strip() and not l.startswith("#")]
+    data = np.array([[float(v) for v in l.split(",")] for l in rows[1:]])
+    return data[:, 0], data[:, 1]
+
+
+def front_errors(run, column="Z_connected"):
+    """Relative error of the simulated front at every experimental point (simulation interpolated in T)."""
+    f = read_csv(os.path.join(run, "front.csv"))
+    T_exp, Z_exp = experiment()
+    Z_sim = np.interp(T_exp - GATE_SHIFT_T, f["T"], f[column])
+    rel = (Z_sim - Z_exp) / Z_exp
+    return T_exp, Z_exp, Z_sim, rel
+
+
+def dam_break(kmps, out, scheme, T_end=3.4):
+    a, g = 0.324, 9.81
+    t_end = T_end / math.sqrt(2 * g / a)
+    return run_kmps(kmps, os.path.join(CASES, "dam_break_2d.toml"), os.path.join(out, "dam_break_2d_" + scheme),
+                    SCHEMES[scheme] + [f'time.end="{t_end:.6f} s"', 'output.interval="0.05 s"'])
+
+
+def cmd_front(args, schemes=("log+eq7",)):
+    ok = True
+    results = {}
+    for s in schemes:
+        run = dam_break(args.kmps, args.out, s)
+        T, Ze, Zs, rel = front_errors(run)
+        rms, worst = math.sqrt(np.mean(rel ** 2)), np.max(np.abs(rel))
+        results[s] = (run, rms, worst)
+        print(f"front {LABELS[s]:32s} RMS relative error {100 * rms:5.2f} %   largest {100 * worst:5.2f} %"
+              f"   (gate shift {GATE_SHIFT_T} in T, {len(T)} points)")
+        f = read_csv(os.path.join(run, "front.csv"))
+        for Tq in (1.0, 2.0, 3.0):
+            print(f"      Z at T = {Tq:.0f}: {np.interp(Tq, f['T'], f['Z_connected']):.3f}"
+                  f" (shifted to the experiment's clock: {np.interp(Tq - GATE_SHIFT_T, f['T'], f['Z_connected']):.3f})")
+        if args.max_rms is not None and s == "log+eq7" and rms > args.max_rms:
+            print(f"FAIL: RMS relative error {100 * rms:.2f} % above {100 * args.max_rms:.1f} %")
+            ok = False
+    return ok, results
+
+
+def oscillation(run, probe, window=20):
+    """RMS of p(t) minus its centred moving average over `window` steps, over rho g 2a."""
+    p = read_csv(os.path.join(run, "probes.csv"))[probe]
+    kernel = np.ones(window) / window
+    smooth = np.convolve(p, kernel, mode="same")
+    half = window // 2
+    core = slice(half, len(p) - half)  # away from the ends, where the average is truncated
+    return math.sqrt(np.mean((p[core] - smooth[core]) ** 2)) / (1000.0 * 9.81 * 2 * 0.324)
+
+
+def cmd_oscillation(args, runs=None):
+    if runs is None:
+        runs = {s: dam_break(args.kmps, args.out, s) for s in ("standard", "log+eq7")}
+    table = {}
+    for s, run in runs.items():
+        table[s] = {pr: oscillation(run, pr) for pr in ("floor_particle", "wall_particle", "floor_average",
+                                                           "wall_average")}
+        print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in table[s].items()))
+    ok = True
+    if "standard" in table and "log+eq7" in table:
+        for pr in ("floor_particle", "wall_particle"):
+            ratio = table["standard"][pr] / table["log+eq7"][pr]
+            print(f"oscillation ratio standard / improved at {pr}: {ratio:.2f}")
+            if args.min_ratio is not None and ratio < args.min_ratio:
+                print(f"FAIL: the improved scheme is not smoother than standard MPS by {args.min_ratio}x at {pr}")
+                ok = False
+    return ok, table
+
+
+def hydrostatic(run, depth, t_from, vertical):
+    """Time-averaged pressure against rho g (H - y) over the frames after t_from: bottom error (the deepest
+    fluid row) and RMS over depth, both relative to rho g H."""
+    import h5py
+
+    rows = {}
+    for f in sorted(glob.glob(os.path.join(run, "frames", "*.h5"))):
+        h = h5py.File(f, "r")
+        if h.attrs["time"] < t_from:
+            continue
+        fluid = h["type"][:] == 0
+        y = h["position"][:, vertical][fluid]
+        p = h["pressure"][:][fluid]
+        ids = h["id"][:][fluid]
+        for i, yy, pp in zip(ids, y, p):
+            rows.setdefault(i, []).append((yy, pp))
+    y = np.array([np.mean([v[0] for v in r]) for r in rows.values()])
+    p = np.array([np.mean([v[1] for v in r]) for r in rows.values()])
+    rho_g = 1000.0 * 9.81
+    exact = rho_g * (depth - y)
+    interior = y < depth - 2.5 * (depth / 25.0)  # leave out the free-surface rows, where p is set to 0
+    bottom = y < y.min() + 0.5 * (depth / 25.0)
+    bottom_err = (np.mean(p[bottom]) - np.mean(exact[bottom])) / (rho_g * depth)
+    rms = math.sqrt(np.mean((p[interior] - exact[interior]) ** 2)) / (rho_g * depth)
+    return bottom_err, rms, (y, p)
+
+
+def cmd_hydrostatic(args):
+    ok = True
+    cases = [("still_water_2d.toml", 0.3, 1, "2D")]
+    if args.three_d:
+        cases.append(("still_water_3d.toml", 0.2, 2, "3D"))
+    out = {}
+    for case, depth, axis, name in cases:
+        run = run_kmps(args.kmps, os.path.join(CASES, case), os.path.join(args.out, case[:-5]),
+                       ['time.end="0.8 s"', 'output.interval="0.02 s"'])
+        bottom, rms, profile = hydrostatic(run, depth, 0.3, axis)
+        out[name] = (bottom, rms, profile, depth)
+        print(f"hydrostatic {name}: bottom error {100 * bottom:+.2f} %, RMS over depth {100 * rms:.2f} % of rho g H"
+              f" (time average over 0.3-0.8 s)")
+        if args.max_error is not None and (abs(bottom) > args.max_error or rms > args.max_error):
+            print(f"FAIL: hydrostatic error above {100 * args.max_error:.1f} %")
+            ok = False
+    return ok, out
+
+
+def volume(run, n0):
+    import h5py
+
+    lines = []
+    for f in sorted(glob.glob(os.path.join(run, "frames", "*.h5"))):
+        h = h5py.File(f, "r")
+        fluid = h["type"][:] == 0
+        n = h["number_density"][:][fluid] / n0
+        interior = n >= 0.97
+        lines.append((h.attrs["time"], int(fluid.sum()), float(np.mean(n[interior]))))
+    return lines
+
+
+def cmd_volume(args):
+    n0 = 4.158883083359672  # log weight, 2D, re = 2 l0 (the pressure radius)
+    lines = volume(args.run, n0)
+    for t, count, mean in lines:
+        print(f"t = {t:.3f} s  fluid particles {count}  mean n/n0 (interior) {mean:.4f}")
+    return True, lines
+
+
+def plot_front(runs, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    T_exp, Z_exp = experiment()
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for s, (run, rms, worst) in runs.items():
+        f = read_csv(os.path.join(run, "front.csv"))
+        ax.plot(f["T"] + GATE_SHIFT_T, f["Z_connected"], label=f"{LABELS[s]} (RMS {100 * rms:.1f} %)")
+    ax.plot(T_exp, Z_exp, "ko", label="Martin & Moyce (1952), n² = 2")
+    ax.set_xlabel("T = t √(2g/a)  (simulation shifted by +0.175 for the gate)")
+    ax.set_ylabel("Z = z / a")
+    ax.set_xlim(0, 3.5)
+    ax.set_ylim(1, 4.5)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title("2D dam break: leading edge")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def plot_pressure(runs, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.6 * len(runs)), sharex=True, squeeze=False)
+    for row, (s, run) in enumerate(runs.items()):
+        p = read_csv(os.path.join(run, "probes.csv"))
+        for col, probe in enumerate(("floor_particle", "wall_particle")):
+            ax = axes[row][col]
+            ax.plot(p["t"], p[probe] / 1000.0, lw=0.7)
+            ax.set_title(f"{LABELS[s]}: {probe.replace('_particle', '')} particle", fontsize=9)
+            ax.set_ylabel("p [kPa]")
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def plot_hydrostatic(out, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(out), figsize=(5 * len(out), 4.5), squeeze=False)
+    for ax, (name, (bottom, rms, (y, p), depth)) in zip(axes[0], out.items()):
+        ax.plot(p / 1000.0, y, ".", ms=3, label="kmps (time average)")
+        yy = np.linspace(0, depth, 10)
+        ax.plot(1000 * 9.81 * (depth - yy) / 1000.0, yy, "k-", label="ρ g (H − y)")
+        ax.set_xlabel("p [kPa]")
+        ax.set_ylabel("height [m]")
+        ax.set_title(f"{name} still water: bottom {100 * bottom:+.2f} %, RMS {100 * rms:.2f} %")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def cmd_all(args):
+    os.makedirs(args.figures, exist_ok=True)
+    ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES))
+    plot_front(fronts, os.path.join(args.figures, "front_2d.png"))
+    runs = {s: fronts[s][0] for s in SCHEMES}
+    ok_o, _ = cmd_oscillation(args, runs)
+    plot_pressure(runs, os.path.join(args.figures, "pressure_2d.png"))
+    args.three_d = True
+    ok_h, hydro = cmd_hydrostatic(args)
+    plot_hydrostatic(hydro, os.path.join(args.figures, "hydrostatic.png"))
+    args.run = runs["log+eq7"]
+    cmd_volume(args)
+    return ok_f and ok_o and ok_h, None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "volume", "all"])
+    ap.add_argument("run", nargs="?", help="run directory (volume)")
+    ap.add_argument("--kmps", default=os.path.join(TOP, "build", "bin", "kmps"))
+    ap.add_argument("--out", default=os.path.join(TOP, "output", "validation"))
+    ap.add_argument("--figures", default=os.path.join(HERE, "figures"))
+    ap.add_argument("--max-rms", type=float, default=None)
+    ap.add_argument("--min-ratio", type=float, default=None)
+    ap.add_argument("--max-error", type=float, default=None)
+    ap.add_argument("--3d", dest="three_d", action="store_true")
+    args = ap.parse_args()
+    ok, _ = {"front": cmd_front, "oscillation": cmd_oscillation, "hydrostatic": cmd_hydrostatic,
+             "volume": cmd_volume, "all": cmd_all}[args.command](args)
+    sys.exit(0 if ok else 1)
+
+
+if __name__ == "__main__":
+    main()
