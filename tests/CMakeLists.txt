@@ -36,3 +36,26 @@ foreach(backend IN LISTS backends)
     add_test(NAME ${name} COMMAND kmps_tests --gtest_filter=*/${backend}.*)
   endif()
 endforeach()
+
+# Validation and cross-backend comparison: whole runs of the kmps program (label `validation`).
+find_program(KMPS_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(NOT KMPS_PYTHON)
+  find_program(KMPS_PYTHON NAMES python3 REQUIRED)
+endif()
+set(validation_out ${PROJECT_BINARY_DIR}/validation)
+set(validate ${KMPS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/validate.py --kmps $<TARGET_FILE:kmps_cli>)
+add_test(NAME validation_front
+         COMMAND ${validate} front --out ${validation_out}/front --max-rms 0.06)
+add_test(NAME validation_oscillation
+         COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.5)
+add_test(NAME validation_hydrostatic_2d
+         COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
+set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d
+                     PROPERTIES LABELS validation PROCESSORS 2)
+
+set(cross ${CMAKE_CURRENT_SOURCE_DIR}/validation/cross_backend.sh $<TARGET_FILE:kmps_cli>)
+if(Kokkos_ENABLE_OPENMP)
+  add_test(NAME cross_backend_10_steps COMMAND ${cross} ${validation_out}/cross_steps steps serial 1 openmp 2 1e-10)
+  add_test(NAME cross_backend_front COMMAND ${cross} ${validation_out}/cross_front front serial 1 openmp 2 0.01 0.3)
+  set_tests_properties(cross_backend_10_steps cross_backend_front PROPERTIES LABELS validation PROCESSORS 2)
+endif()

@@ -44,10 +44,18 @@ def run_kmps(kmps, case, out, sets, threads=2):
         cmd += ["--set", s]
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_PROC_BIND="false")
     r = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    if r.returncode != 0:
+    if r.returncode == 3:
+        # A blow-up is a result too (standard MPS is the fragile one): the series stop at the last good step.
+        line = [l for l in r.stdout.splitlines() if "blow-up" in l]
+        print(f"note: {os.path.basename(out)}: {line[0] if line else 'blew up'}")
+        BLOWUPS[out] = read_csv(os.path.join(out, "steps.csv"))["t"][-1]
+    elif r.returncode != 0:
         sys.stderr.write(r.stdout)
         raise SystemExit(f"validate: kmps failed on {case} ({' '.join(sets)})")
     return out
+
+
+BLOWUPS = {}  # run directory -> time of the last good step
 
 
 def read_csv(path):
@@ -71,18 +79,26 @@ def front_errors(run, column="Z_connected"):
     return T_exp, Z_exp, Z_sim, rel
 
 
-def dam_break(kmps, out, scheme, T_end=3.4):
-    a, g = 0.324, 9.81
-    t_end = T_end / math.sqrt(2 * g / a)
-    return run_kmps(kmps, os.path.join(CASES, "dam_break_2d.toml"), os.path.join(out, "dam_break_2d_" + scheme),
+# The front is compared up to T = 3.4 (the last experimental point is at 3.33); the pressure histories run to
+# t = 1 s, past the impact on the far wall (t = 0.5 s).
+T_FRONT = 3.4
+T_PRESSURE = 1.0
+
+
+def dam_break(kmps, out, scheme, t_end):
+    return run_kmps(kmps, os.path.join(CASES, "dam_break_2d.toml"), os.path.join(out, f"dam_break_2d_{scheme}"),
                     SCHEMES[scheme] + [f'time.end="{t_end:.6f} s"', 'output.interval="0.05 s"'])
 
 
-def cmd_front(args, schemes=("log+eq7",)):
+def front_time():
+    return T_FRONT / math.sqrt(2 * 9.81 / 0.324)
+
+
+def cmd_front(args, schemes=("log+eq7",), t_end=None):
     ok = True
     results = {}
     for s in schemes:
-        run = dam_break(args.kmps, args.out, s)
+        run = dam_break(args.kmps, args.out, s, t_end or front_time())
         T, Ze, Zs, rel = front_errors(run)
         rms, worst = math.sqrt(np.mean(rel ** 2)), np.max(np.abs(rel))
         results[s] = (run, rms, worst)
@@ -98,9 +114,10 @@ def cmd_front(args, schemes=("log+eq7",)):
     return ok, results
 
 
-def oscillation(run, probe, window=20):
-    """RMS of p(t) minus its centred moving average over `window` steps, over rho g 2a."""
-    p = read_csv(os.path.join(run, "probes.csv"))[probe]
+def oscillation(run, probe, t_max=None, window=20):
+    """RMS of p(t) minus its centred moving average over `window` steps, over rho g 2a, for t <= t_max."""
+    series = read_csv(os.path.join(run, "probes.csv"))
+    p = series[probe][series["t"] <= t_max] if t_max is not None else series[probe]
     kernel = np.ones(window) / window
     smooth = np.convolve(p, kernel, mode="same")
     half = window // 2
@@ -110,15 +127,22 @@ def oscillation(run, probe, window=20):
 
 def cmd_oscillation(args, runs=None):
     if runs is None:
-        runs = {s: dam_break(args.kmps, args.out, s) for s in ("standard", "log+eq7")}
+        runs = {s: dam_break(args.kmps, args.out, s, T_PRESSURE) for s in ("standard", "log+eq7")}
+    # Schemes are compared over the time they all ran (a blown-up run stops early).
+    t_common = min(read_csv(os.path.join(run, "probes.csv"))["t"][-1] for run in runs.values())
+    print(f"oscillation measured over 0 <= t <= {t_common:.3f} s")
     table = {}
     for s, run in runs.items():
-        table[s] = {pr: oscillation(run, pr) for pr in ("floor_particle", "wall_particle", "floor_average",
-                                                           "wall_average")}
-        print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in table[s].items()))
+        table[s] = {pr: oscillation(run, pr, t_common) for pr in ("floor_particle", "wall_particle",
+                                                                     "floor_average", "wall_average")}
+        note = f"  (to the blow-up at t = {BLOWUPS[run]:.3f} s)" if run in BLOWUPS else ""
+        print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in table[s].items()) + note)
     ok = True
     if "standard" in table and "log+eq7" in table:
         for pr in ("floor_particle", "wall_particle"):
+            if table["standard"][pr] == 0.0 or table["log+eq7"][pr] == 0.0:
+                print(f"oscillation at {pr}: no pressure there before t = {t_common:.3f} s, not compared")
+                continue
             ratio = table["standard"][pr] / table["log+eq7"][pr]
             print(f"oscillation ratio standard / improved at {pr}: {ratio:.2f}")
             if args.min_ratio is not None and ratio < args.min_ratio:
@@ -127,7 +151,7 @@ def cmd_oscillation(args, runs=None):
     return ok, table
 
 
-def hydrostatic(run, depth, t_from, vertical):
+def hydrostatic(run, depth, l0, t_from, vertical):
     """Time-averaged pressure against rho g (H - y) over the frames after t_from: bottom error (the deepest
     fluid row) and RMS over depth, both relative to rho g H."""
     import h5py
@@ -147,8 +171,8 @@ def hydrostatic(run, depth, t_from, vertical):
     p = np.array([np.mean([v[1] for v in r]) for r in rows.values()])
     rho_g = 1000.0 * 9.81
     exact = rho_g * (depth - y)
-    interior = y < depth - 2.5 * (depth / 25.0)  # leave out the free-surface rows, where p is set to 0
-    bottom = y < y.min() + 0.5 * (depth / 25.0)
+    interior = y < depth - 2.5 * l0  # leave out the free-surface rows, where p is set to 0
+    bottom = y < y.min() + 0.5 * l0
     bottom_err = (np.mean(p[bottom]) - np.mean(exact[bottom])) / (rho_g * depth)
     rms = math.sqrt(np.mean((p[interior] - exact[interior]) ** 2)) / (rho_g * depth)
     return bottom_err, rms, (y, p)
@@ -156,14 +180,14 @@ def hydrostatic(run, depth, t_from, vertical):
 
 def cmd_hydrostatic(args):
     ok = True
-    cases = [("still_water_2d.toml", 0.3, 1, "2D")]
+    cases = [("still_water_2d.toml", 0.3, 0.012, 1, "2D")]
     if args.three_d:
-        cases.append(("still_water_3d.toml", 0.2, 2, "3D"))
+        cases.append(("still_water_3d.toml", 0.2, 0.02, 2, "3D"))
     out = {}
-    for case, depth, axis, name in cases:
+    for case, depth, l0, axis, name in cases:
         run = run_kmps(args.kmps, os.path.join(CASES, case), os.path.join(args.out, case[:-5]),
                        ['time.end="0.8 s"', 'output.interval="0.02 s"'])
-        bottom, rms, profile = hydrostatic(run, depth, 0.3, axis)
+        bottom, rms, profile = hydrostatic(run, depth, l0, 0.3, axis)
         out[name] = (bottom, rms, profile, depth)
         print(f"hydrostatic {name}: bottom error {100 * bottom:+.2f} %, RMS over depth {100 * rms:.2f} % of rho g H"
               f" (time average over 0.3-0.8 s)")
@@ -229,7 +253,8 @@ def plot_pressure(runs, path):
         for col, probe in enumerate(("floor_particle", "wall_particle")):
             ax = axes[row][col]
             ax.plot(p["t"], p[probe] / 1000.0, lw=0.7)
-            ax.set_title(f"{LABELS[s]}: {probe.replace('_particle', '')} particle", fontsize=9)
+            note = f" (blew up at t = {BLOWUPS[run]:.3f} s)" if run in BLOWUPS else ""
+            ax.set_title(f"{LABELS[s]}: {probe.replace('_particle', '')} particle{note}", fontsize=9)
             ax.set_ylabel("p [kPa]")
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
@@ -260,7 +285,7 @@ def plot_hydrostatic(out, path):
 
 def cmd_all(args):
     os.makedirs(args.figures, exist_ok=True)
-    ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES))
+    ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES), t_end=T_PRESSURE)
     plot_front(fronts, os.path.join(args.figures, "front_2d.png"))
     runs = {s: fronts[s][0] for s in SCHEMES}
     ok_o, _ = cmd_oscillation(args, runs)

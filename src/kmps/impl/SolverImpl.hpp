@@ -68,6 +68,10 @@ class Solver : public SolverBase
             }
             _probe_ids.push_back( best );
         }
+        ExecutionSpace space;
+        densityAtCurrentPositions( space );
+        Kokkos::deep_copy( space, _s.density_prev, _s.density );
+        _u_max = maxFluidSpeed( space, _s );
     }
 
     StepInfo step() override
@@ -75,25 +79,14 @@ class Solver : public SolverBase
         ExecutionSpace space;
         const Case& c = _case;
         const int n = _s.n;
-        if ( _step == 0 )
-            _u_max = maxFluidSpeed( space, _s );
 
         // Delta t from the CFL condition u_max dt / l0 <= C, capped by dt_max and the viscous limit.
         double dt = std::min( c.dt_max, c.diffusion_number * c.l0 * c.l0 / c.viscosity );
         if ( _u_max > 0.0 )
             dt = std::min( dt, c.courant * c.l0 / _u_max );
 
-        if ( c.reorder_interval > 0 && _step % c.reorder_interval == 0 )
-            reorder( space );
-
-        // 1. Neighbor search at the current positions, for the velocity radius.
-        _search_velocity.build( space, _s.x, n, _list_velocity );
-
-        // 2. Number density n^k at the current positions (pressure radius); n^{k-1} is the last step's.
-        std::swap( _s.density, _s.density_prev );
-        numberDensity( space, _op_pressure, _s.x, _list_velocity, _s.density, n );
-        if ( _step == 0 )
-            Kokkos::deep_copy( space, _s.density_prev, _s.density );
+        // Stages 1-2 at the current positions x^k (the velocity-radius neighbor list, n^k) were done at the end
+        // of the last step, or by the constructor.
 
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u );
@@ -135,6 +128,12 @@ class Solver : public SolverBase
 
         _time += dt;
         ++_step;
+
+        // 1-2 at the new positions x^{k+1}, for the next step and for the writers: n^{k+1}; n^k becomes n^{k-1}.
+        std::swap( _s.density, _s.density_prev );
+        if ( c.reorder_interval > 0 && _step % c.reorder_interval == 0 )
+            reorder( space );
+        densityAtCurrentPositions( space );
         _u_max = maxFluidSpeed( space, _s );
 
         StepInfo s;
@@ -171,6 +170,14 @@ class Solver : public SolverBase
         for ( std::size_t k = 0; k < _case.probes.size(); ++k )
             r.push_back( readProbe( ExecutionSpace(), _op_pressure, _s, _case.probes[k].position, _probe_ids[k] ) );
         return r;
+    }
+
+    // Stages 1 and 2 at the current positions: the velocity-radius neighbor list (used by the prediction of the
+    // next step) and from it n^k at the pressure radius.
+    void densityAtCurrentPositions( const ExecutionSpace& space )
+    {
+        _search_velocity.build( space, _s.x, _s.n, _list_velocity );
+        numberDensity( space, _op_pressure, _s.x, _list_velocity, _s.density, _s.n );
     }
 
     // Renumbers the particles in cell order, for memory locality; ids go with them. (Public because nvcc refuses
