@@ -4,16 +4,20 @@
 # Debian 12 ships Kokkos only inside Trilinos, built for the Serial backend alone. Its source package carries
 # the standalone Kokkos and Kokkos Kernels trees, which we build with OpenMP + Serial (or CUDA, --cuda).
 #
-# usage: cmake/build-kokkos.sh [--cuda] [--prefix-root DIR]
+# usage: cmake/build-kokkos.sh [--cuda [--arch KOKKOS_ARCH]] [--prefix-root DIR]
+#   --arch: the Kokkos architecture name of the GPU (TURING75, the default and CUDA 13's oldest; AMPERE80,
+#           HOPPER90, ...)
 # prints the install prefix on its last line; reuses it when the recipe (this script + patches) is unchanged.
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 backend=openmp
+arch=TURING75
 root=${KMPS_DEPS_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/kmps}
 while [ $# -gt 0 ]; do
   case "$1" in
     --cuda) backend=cuda ;;
+    --arch) arch=$2; shift ;;
     --prefix-root) root=$2; shift ;;
     *) echo "build-kokkos.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
@@ -29,6 +33,7 @@ shopt -s nullglob
 recipe=("$here/build-kokkos.sh" "$here"/patches/*.patch)
 shopt -u nullglob
 key=$(cat "${recipe[@]}" | sha256sum | cut -c1-16)
+[ "$backend" = cuda ] && backend=cuda-$arch
 prefix=$root/kokkos-3.4.1-$backend-$key
 if [ -f "$prefix/.complete" ]; then
   echo "$prefix"
@@ -63,7 +68,7 @@ echo "$orig_sha256  $root/src/$orig" | sha256sum -c --status || {
 # 2. Only the two subtrees we need.
 tar -xf "$root/src/$orig" -C "$work" --wildcards '*/packages/kokkos/*' '*/packages/kokkos-kernels/*'
 src=$(echo "$work"/*/packages)
-if [ "$backend" = cuda ]; then
+if [ "${backend%%-*}" = cuda ]; then
   shopt -s nullglob
   for p in "$here"/patches/kokkos-3.4.1-cuda13*.patch; do
     patch -d "$src/kokkos" -p1 < "$p"
@@ -72,9 +77,9 @@ fi
 
 # 3. Kokkos, then Kokkos Kernels (explicit instantiation off: our code instantiates what it uses).
 common=(-G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_INSTALL_PREFIX="$prefix" -DCMAKE_CXX_STANDARD=17)
-if [ "$backend" = cuda ]; then
+if [ "${backend%%-*}" = cuda ]; then
   kokkos=(-DKokkos_ENABLE_SERIAL=ON -DKokkos_ENABLE_CUDA=ON -DKokkos_ENABLE_CUDA_LAMBDA=ON
-          -DKokkos_ARCH_TURING75=ON -DCMAKE_CXX_COMPILER="$src/kokkos/bin/nvcc_wrapper")
+          -DKokkos_ARCH_$arch=ON -DCMAKE_CXX_COMPILER="$src/kokkos/bin/nvcc_wrapper")
   export NVCC_WRAPPER_DEFAULT_COMPILER=${CXX:-g++}
   export PATH=/usr/local/cuda/bin:$PATH
 else
@@ -88,7 +93,7 @@ kk=(-DKokkos_ROOT="$prefix" -DKokkosKernels_ADD_DEFAULT_ETI=OFF -DKokkosKernels_
     -DKokkosKernels_INST_ORDINAL_INT=OFF -DKokkosKernels_INST_OFFSET_INT=OFF -DKokkosKernels_INST_OFFSET_SIZE_T=OFF
     -DKokkosKernels_INST_LAYOUTLEFT=OFF -DKokkosKernels_ENABLE_TPL_CUBLAS=OFF -DKokkosKernels_ENABLE_TPL_CUSPARSE=OFF
     -DKokkosKernels_ENABLE_TESTS=OFF -DKokkosKernels_ENABLE_EXAMPLES=OFF)
-[ "$backend" = cuda ] && kk+=(-DCMAKE_CXX_COMPILER="$prefix/bin/nvcc_wrapper")
+[ "${backend%%-*}" = cuda ] && kk+=(-DCMAKE_CXX_COMPILER="$prefix/bin/nvcc_wrapper")
 cmake -S "$src/kokkos-kernels" -B "$work/build-kk" "${common[@]}" "${kk[@]}" >"$work/kokkos-kernels.log"
 cmake --build "$work/build-kk" -j "$jobs" >>"$work/kokkos-kernels.log"
 cmake --install "$work/build-kk" >>"$work/kokkos-kernels.log"

@@ -133,8 +133,10 @@ void XdmfIndex::add( const std::string& relative_h5, const double time, const in
             std::snprintf( time, sizeof time, "%.9g", e.time );
             out << "   <Grid Name=\"particles\" GridType=\"Uniform\">\n"
                 << "    <Time Value=\"" << time << "\"/>\n"
+                // One vertex cell per particle; rows are ordered by id and ids are 0..N-1, so `id` is the
+                // connectivity (without it ParaView reads the points but draws nothing).
                 << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N
-                << "\" NodesPerElement=\"1\"/>\n"
+                << "\" NodesPerElement=\"1\">" << item( "id", N, "Int", 8 ) << "</Topology>\n"
                 << "    <Geometry GeometryType=\"XYZ\">" << item( "position", N + " 3", "Float", 8 )
                 << "</Geometry>\n"
                 << "    <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">"
