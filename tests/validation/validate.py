@@ -137,6 +137,13 @@ def cmd_oscillation(args, runs=None):
                                                                      "floor_average", "wall_average")}
         note = f"  (to the blow-up at t = {BLOWUPS[run]:.3f} s)" if run in BLOWUPS else ""
         print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in table[s].items()) + note)
+    survivors = {s: run for s, run in runs.items() if run not in BLOWUPS}
+    if len(survivors) < len(runs) and len(survivors) > 1:
+        t_all = min(read_csv(os.path.join(run, "probes.csv"))["t"][-1] for run in survivors.values())
+        print(f"oscillation over 0 <= t <= {t_all:.3f} s for the runs that did not blow up:")
+        for s, run in survivors.items():
+            values = {pr: oscillation(run, pr, t_all) for pr in ("floor_particle", "wall_particle")}
+            print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in values.items()))
     ok = True
     if "standard" in table and "log+eq7" in table:
         for pr in ("floor_particle", "wall_particle"):
