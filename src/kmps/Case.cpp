@@ -404,6 +404,7 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     c.progress_interval = in.integer( "output.progress_interval", c.progress_interval );
     c.front_gap = in.number( "output.front_gap", c.front_gap );
     c.column_width = in.quantity( "output.column_width", length_units, "length", 0.0 );
+    c.front_band = in.quantity( "output.front_band", length_units, "length", 0.0 );
     const std::size_t nprobe = in.arraySize( "output.probe" );
     for ( std::size_t k = 0; k < nprobe; ++k )
     {
@@ -462,6 +463,10 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         in.error( "output.front_gap", "must be positive" );
     if ( c.column_width < 0.0 )
         in.error( "output.column_width", "must not be negative" );
+    if ( c.front_band < 0.0 )
+        in.error( "output.front_band", "must not be negative (0: the whole width)" );
+    else if ( c.front_band > 0.0 && dim != 3 )
+        in.error( "output.front_band", "only a 3D case has a mid-plane" );
     if ( in.has( "tank.size" ) )
         for ( int d = 0; d < dim; ++d )
             if ( !( c.tank_size[d] > 0.0 ) )
@@ -552,7 +557,8 @@ std::string resolvedCaseToml( const Case& c )
     toml::table output{ { "interval", withUnit( c.output_interval, "s" ) },
                         { "progress_interval", c.progress_interval },
                         { "front_gap", c.front_gap },
-                        { "column_width", withUnit( c.column_width, "m" ) } };
+                        { "column_width", withUnit( c.column_width, "m" ) },
+                        { "front_band", withUnit( c.front_band, "m" ) } };
     output.insert( "probe", probes );
     t.insert( "output", output );
     std::ostringstream os;

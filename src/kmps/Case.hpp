@@ -82,6 +82,7 @@ struct Case
     int progress_interval = 50;
     std::vector<Probe> probes;
     double front_gap = 2.0; // in l0: a fluid particle further than this ahead of the body is a splash
+    double front_band = 0.0; // 3D: the front is taken within this distance of the mid-plane y = W/2 [m]; 0: all
     double column_width = 0.0; // a, for the dimensionless front Z = z/a and time T = t sqrt(2g/a); 0: none
 };
 

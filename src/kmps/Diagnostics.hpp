@@ -17,14 +17,21 @@ struct Front
 };
 
 // The connected front: fluid particle centres are binned along x (bins of width l0); walking from the first
-// occupied bin, the body ends before the first run of empty bins longer than `gap` (in l0).
+// occupied bin, the body ends before the first run of empty bins longer than `gap` (in l0). With band > 0 only
+// the fluid within `band` of the plane y = y_mid counts (the mid-plane front of a 3D case).
 template <class ExecutionSpace, class MemorySpace>
 Front leadingEdge( const ExecutionSpace& space, const Particles<MemorySpace>& s, const double x_lo, const double x_hi,
-                   const double l0, const double gap )
+                   const double l0, const double gap, const double y_mid = 0.0, const double band = 0.0 )
 {
     Front f;
     const auto x = s.x;
-    const auto type = s.type;
+    const auto all_type = s.type;
+    // A particle outside the band counts as no fluid.
+    auto type = KOKKOS_LAMBDA( const int i )
+    {
+        const double dy = x( i, 1 ) - y_mid;
+        return band > 0.0 && ( dy > band || dy < -band ) ? int( Dummy ) : all_type( i );
+    };
     const double lowest = -1.0e300;
     double xm = lowest;
     Kokkos::parallel_reduce(

@@ -5,6 +5,7 @@
     validate.py oscillation --kmps BIN --out DIR [--min-ratio F] probe pressure smoothness per scheme
     validate.py hydrostatic --kmps BIN --out DIR [--max-error F] still water, 2D (and 3D with --3d)
     validate.py volume      RUN_DIR                              number density and fluid count drift
+    validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
     validate.py all         --kmps BIN --out DIR --figures DIR   everything above, with PNG plots
 
 Each check runs kmps itself, prints its figures and exits 1 when a limit is passed. Nothing here is fitted to
@@ -225,7 +226,7 @@ def cmd_volume(args):
     return True, lines
 
 
-def plot_front(runs, path):
+def plot_front(runs, path, title="2D dam break: leading edge"):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -243,7 +244,7 @@ def plot_front(runs, path):
     ax.set_ylim(1, 4.5)
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_title("2D dam break: leading edge")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -290,6 +291,19 @@ def plot_hydrostatic(out, path):
     fig.savefig(path, dpi=100)
 
 
+def cmd_front3d(args):
+    """The 3D dam break (89,168 particles) to T = 3.4; the front of the fluid within one spacing of the mid-plane."""
+    run = run_kmps(args.kmps, os.path.join(CASES, "dam_break_3d.toml"), os.path.join(args.out, "dam_break_3d"),
+                   [f'time.end="{front_time():.6f} s"', 'output.interval="0.05 s"'])
+    T, Ze, Zs, rel = front_errors(run)
+    rms, worst = math.sqrt(np.mean(rel ** 2)), np.max(np.abs(rel))
+    print(f"front 3D (mid-plane) RMS relative error {100 * rms:5.2f} %   largest {100 * worst:5.2f} %"
+          f"   (gate shift {GATE_SHIFT_T} in T, {len(T)} points)")
+    os.makedirs(args.figures, exist_ok=True)
+    plot_front({"log+eq7": (run, rms, worst)}, os.path.join(args.figures, "front_3d.png"), "3D dam break (mid-plane)")
+    return True, None
+
+
 def cmd_all(args):
     os.makedirs(args.figures, exist_ok=True)
     ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES), t_end=T_PRESSURE)
@@ -307,7 +321,7 @@ def cmd_all(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "volume", "all"])
+    ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "volume", "all", "front3d"])
     ap.add_argument("run", nargs="?", help="run directory (volume)")
     ap.add_argument("--kmps", default=os.path.join(TOP, "build", "bin", "kmps"))
     ap.add_argument("--out", default=os.path.join(TOP, "output", "validation"))
@@ -318,7 +332,7 @@ def main():
     ap.add_argument("--3d", dest="three_d", action="store_true")
     args = ap.parse_args()
     ok, _ = {"front": cmd_front, "oscillation": cmd_oscillation, "hydrostatic": cmd_hydrostatic,
-             "volume": cmd_volume, "all": cmd_all}[args.command](args)
+             "volume": cmd_volume, "all": cmd_all, "front3d": cmd_front3d}[args.command](args)
     sys.exit(0 if ok else 1)
 
 

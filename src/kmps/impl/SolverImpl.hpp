@@ -161,7 +161,8 @@ class Solver : public SolverBase
     Front front() const override
     {
         const Box box = domainBox( _case );
-        return leadingEdge( ExecutionSpace(), _s, box.lo[0], box.hi[0], _case.l0, _case.front_gap );
+        return leadingEdge( ExecutionSpace(), _s, box.lo[0], box.hi[0], _case.l0, _case.front_gap,
+                            0.5 * _case.tank_size[1], _case.front_band );
     }
 
     std::vector<ProbeReading> probes() const override
