@@ -1,6 +1,7 @@
 #pragma once
 // Every typed test runs once per enabled backend; the suite name carries it ("Neighbors/OpenMP.Random"), so
 // ctest can run each backend (and OpenMP at 1 and 2 threads) as its own test.
+#include <kmps/NeighborList.hpp>
 #include <kmps/Particles.hpp>
 
 #include <Kokkos_Core.hpp>
@@ -60,6 +61,28 @@ inline HostParticles lattice( const int dim, const int n, const double l0 )
                 h.id.push_back( static_cast<std::int64_t>( h.id.size() ) );
             }
     return h;
+}
+
+// Particles of a host set on the device, with their neighbor list for radius re_over_l0 * l0; the neighbor grid
+// covers [0, n l0]^dim.
+template <class ExecutionSpace>
+struct OnDevice
+{
+    Particles<Memory<ExecutionSpace>> s;
+    NeighborList<Memory<ExecutionSpace>> list;
+};
+
+template <class ExecutionSpace>
+OnDevice<ExecutionSpace> withNeighbors( const HostParticles& h, const int dim, const int n, const double l0,
+                                        const double re_over_l0 )
+{
+    OnDevice<ExecutionSpace> d{ toDevice<Memory<ExecutionSpace>>( h ), {} };
+    Box box;
+    for ( int a = 0; a < dim; ++a )
+        box.hi[a] = n * l0;
+    NeighborSearch<ExecutionSpace, Memory<ExecutionSpace>> search( box, dim, re_over_l0 * l0 );
+    search.build( ExecutionSpace(), d.s.x, d.s.n, d.list );
+    return d;
 }
 
 template <class View>

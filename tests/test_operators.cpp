@@ -36,13 +36,7 @@ TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
                     h.u[3 * i + 1] = x * y;
                     h.u[3 * i + 2] = 0.0;
                 }
-                auto s = toDevice<mem>( h );
-                Box box;
-                for ( int d = 0; d < dim; ++d )
-                    box.hi[d] = n * l0;
-                NeighborSearch<exec, mem> search( box, dim, re * l0 );
-                NeighborList<mem> list;
-                search.build( exec(), s.x, np, list );
+                auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, re );
                 const Operator op = makeOperator( kind, dim, l0, re );
                 Kokkos::View<double* [3], mem> grad( "grad", np ), grad_min( "grad_min", np ), lap( "lap", np );
                 gradient( exec(), op, s.x, s.type, list, s.p, false, grad, np );

@@ -59,21 +59,13 @@ TYPED_TEST_SUITE( Density, test::Backends, test::BackendName );
 TYPED_TEST( Density, InteriorOfALatticeIsN0 )
 {
     using exec = TypeParam;
-    using mem = test::Memory<exec>;
     const double l0 = 0.01;
     for ( int dim : { 2, 3 } )
         for ( double re : { 2.0, 4.0 } )
             for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
             {
                 const int n = 11;
-                auto h = test::lattice( dim, n, l0 );
-                auto s = toDevice<mem>( h );
-                Box box;
-                for ( int d = 0; d < dim; ++d )
-                    box.hi[d] = n * l0;
-                NeighborSearch<exec, mem> search( box, dim, re * l0 );
-                NeighborList<mem> list;
-                search.build( exec(), s.x, s.n, list );
+                auto [s, list] = test::withNeighbors<exec>( test::lattice( dim, n, l0 ), dim, n, l0, re );
                 const Operator op = makeOperator( kind, dim, l0, re );
                 numberDensity( exec(), op, s.x, list, s.density, s.n );
                 const auto density = test::toHostView( s.density );
