@@ -40,8 +40,10 @@ class NeighborSearch
     using int_view = Kokkos::View<int*, MemorySpace>;
     using position_view = Kokkos::View<double* [3], MemorySpace>;
 
-    // A grid of cells of side `radius` over `domain`; particles outside it are put into the nearest border cell,
-    // which keeps the list exact (the clamp cannot separate two particles by more than one cell) at some cost.
+    // Cells of side radius / cells_per_radius: the 5^d block around a particle holds ~40 % fewer candidates in 3D
+    // than the 3^d block of cells of side radius. Particles outside `domain` are put into the nearest border
+    // cell, which keeps the list exact (the clamp cannot separate two particles by more cells) at some cost.
+    static constexpr int cells_per_radius = 2;
     NeighborSearch( const Box& domain, const int dim, const double radius )
         : _dim( dim )
         , _radius( radius )
@@ -49,7 +51,8 @@ class NeighborSearch
         for ( int d = 0; d < 3; ++d )
         {
             _lo[d] = domain.lo[d];
-            _ncell[d] = d < dim ? std::max( 1, static_cast<int>( std::ceil( ( domain.hi[d] - domain.lo[d] ) / radius ) ) )
+            _ncell[d] = d < dim ? std::max( 1, static_cast<int>( std::ceil( ( domain.hi[d] - domain.lo[d] ) *
+                                                                           cells_per_radius / radius ) ) )
                                 : 1;
         }
         const int ncells = _ncell[0] * _ncell[1] * _ncell[2];
@@ -85,7 +88,7 @@ class NeighborSearch
         auto cursor = _cell_cursor;
         auto offsets = _cell_offsets;
         auto particles = _cell_particles;
-        const double lo0 = _lo[0], lo1 = _lo[1], lo2 = _lo[2], h = _radius;
+        const double lo0 = _lo[0], lo1 = _lo[1], lo2 = _lo[2], h = _radius / cells_per_radius;
         const int n0 = _ncell[0], n1 = _ncell[1], n2 = _ncell[2];
 
         Kokkos::deep_copy( space, cursor, 0 );
@@ -127,21 +130,22 @@ class NeighborSearch
         int ncell[3];
         double r2max;
 
-        // Visits the 3^d cells around particle i in increasing cell index and calls f(j) for each j != i with
-        // |r_j - r_i| < radius.
+        // Visits the cells within cells_per_radius of particle i's in increasing cell index and calls f(j) for
+        // each j != i with |r_j - r_i| < radius.
         template <class F>
         KOKKOS_INLINE_FUNCTION void forEachNeighbor( const int i, F&& f ) const
         {
             const int n0 = ncell[0], n1 = ncell[1], n2 = ncell[2];
             const int c = cell_of( i );
             const int cx = c % n0, cy = ( c / n0 ) % n1, cz = c / ( n0 * n1 );
-            for ( int kz = cz > 0 ? cz - 1 : 0; kz <= ( cz + 1 < n2 ? cz + 1 : n2 - 1 ); ++kz )
-                for ( int ky = cy > 0 ? cy - 1 : 0; ky <= ( cy + 1 < n1 ? cy + 1 : n1 - 1 ); ++ky )
+            constexpr int m = cells_per_radius;
+            for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
+                for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
                 {
-                    // Cells cx-1..cx+1 of one row are contiguous: one range of the cell list.
+                    // Cells cx-m..cx+m of one row are contiguous: one range of the cell list.
                     const int row = n0 * ( ky + n1 * kz );
-                    const int first = cell_offsets( row + ( cx > 0 ? cx - 1 : 0 ) );
-                    const int last = cell_offsets( row + ( cx + 1 < n0 ? cx + 1 : n0 - 1 ) + 1 );
+                    const int first = cell_offsets( row + ( cx > m ? cx - m : 0 ) );
+                    const int last = cell_offsets( row + ( cx + m < n0 ? cx + m : n0 - 1 ) + 1 );
                     for ( int s = first; s < last; ++s )
                     {
                         const int j = particles( s );
