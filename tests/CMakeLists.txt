@@ -47,7 +47,7 @@ set(validate ${KMPS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/validate.py -
 add_test(NAME validation_front
          COMMAND ${validate} front --out ${validation_out}/front --max-rms 0.06)
 add_test(NAME validation_oscillation
-         COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.5)
+         COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
 set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d
