@@ -10,6 +10,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 using namespace kmps;
 
@@ -154,4 +156,23 @@ TEST( Geometry, TankLayersAndCounts )
     EXPECT_EQ( wall, 137 + 2 * 80 );
     // Everything else of the (135 + 8) x (80 + 4) lattice outside the inner tank is dummy.
     EXPECT_EQ( wall + dummy, 143 * 84 - 135 * 80 );
+}
+
+TEST( CaseFile, DefaultProbesAreThePapers )
+{
+    std::ifstream in( std::string( KMPS_CASES_DIR ) + "/dam_break_2d.toml" );
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string full = text.str();
+    const auto path = std::filesystem::temp_directory_path() / "kmps_no_probes.toml";
+    std::ofstream( path ) << full.substr( 0, full.find( "[[output.probe]]" ) );
+    const Case c = readCase( path.string() );
+    ASSERT_EQ( c.probes.size(), 2u );
+    EXPECT_EQ( c.probes[0].name, "floor" );
+    EXPECT_NEAR( c.probes[0].position[0], 0.162, 1.0e-12 ); // under the middle of the column
+    EXPECT_EQ( c.probes[0].position[1], 0.0 );
+    EXPECT_EQ( c.probes[1].name, "wall" );
+    EXPECT_NEAR( c.probes[1].position[0], 1.62, 1.0e-12 ); // the far wall
+    EXPECT_NEAR( c.probes[1].position[1], 5 * 0.012, 1.0e-12 );
+    std::filesystem::remove( path );
 }

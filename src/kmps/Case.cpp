@@ -416,6 +416,20 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     }
     in.reportUnknown();
 
+    // Without probes in the file: the paper's two (Fig. 2b), one on the floor under the middle of the first water
+    // block and one on the far wall the front strikes, 5 l0 above the floor; in 3D both on the mid-plane.
+    if ( nprobe == 0 && !c.water.empty() && c.l0 > 0.0 )
+    {
+        const int up = dim - 1;
+        Probe floor{ "floor", { 0.0, 0.0, 0.0 } }, wall{ "wall", { 0.0, 0.0, 0.0 } };
+        floor.position[0] = 0.5 * ( c.water[0].lo[0] + c.water[0].hi[0] );
+        wall.position[0] = c.tank_size[0];
+        wall.position[up] = 5.0 * c.l0;
+        if ( dim == 3 )
+            floor.position[1] = wall.position[1] = 0.5 * c.tank_size[1];
+        c.probes = { floor, wall };
+    }
+
     // Values, checked only once every key has been read.
     auto positive = [&]( const std::string& key, const double v, const char* unit ) {
         if ( !( v > 0.0 ) )
