@@ -149,3 +149,20 @@ TEST_F( Cli, ShortRunWritesEverything )
                readFile( ( out / "case.resolved.toml" ).string() ).replace(
                    readFile( ( out / "case.resolved.toml" ).string() ).find( "max_steps = 5" ), 13, "max_steps = 1" ) );
 }
+
+TEST_F( Cli, CompareMatchesByIdAndGatesOnTolerance )
+{
+    const std::string c = std::string( KMPS_CASES_DIR ) + "/dam_break_2d.toml";
+    ASSERT_EQ( run( "run " + c + " --set time.max_steps=3 --output-dir " + ( dir / "a" ).string() ).code, 0 );
+    ASSERT_EQ( run( "run " + c + " --set time.max_steps=4 --output-dir " + ( dir / "b" ).string() ).code, 0 );
+    const Result same = run( "compare " + ( dir / "a" ).string() + " " + ( dir / "a" / "frames" / "frame_00001.h5" ).string() );
+    EXPECT_EQ( same.code, 0 ) << same.output;
+    EXPECT_NE( same.output.find( "largest relative difference 0.000000e+00" ), std::string::npos ) << same.output;
+    const Result differ = run( "compare " + ( dir / "a" ).string() + " " + ( dir / "b" ).string() + " --tolerance 1e-12" );
+    EXPECT_EQ( differ.code, 1 ) << differ.output;
+    EXPECT_NE( differ.output.find( "2670 particles matched by id" ), std::string::npos ) << differ.output;
+    const Result loose = run( "compare " + ( dir / "a" ).string() + " " + ( dir / "b" ).string() + " --tolerance 1" );
+    EXPECT_EQ( loose.code, 0 ) << loose.output;
+    const Result missing = run( "compare " + ( dir / "a" ).string() + " " + ( dir / "nothing" ).string() );
+    EXPECT_EQ( missing.code, 2 ) << missing.output;
+}
