@@ -98,7 +98,7 @@ class NeighborSearch
                 const int c = cellIndex( x( i, 0 ), lo0, h, n0 ) +
                               n0 * ( cellIndex( x( i, 1 ), lo1, h, n1 ) + n1 * cellIndex( x( i, 2 ), lo2, h, n2 ) );
                 cell_of( i ) = c;
-                Kokkos::atomic_increment( &cursor( c ) );
+                Kokkos::atomic_add( &cursor( c ), 1 );
             } );
         Kokkos::parallel_scan(
             "kmps::neighbors::cell_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, ncells + 1 ),
