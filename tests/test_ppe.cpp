@@ -82,42 +82,50 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         numberDensity( exec(), op, s.x, list, n_star, s.n );
         const PressureParameters par{ SourceKind::Standard, 1.0, 1.0, 0.97, 1000.0, 1.0e-9 };
         const double dt = 1.0e-3;
-        auto system = assemblePressure( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
+        PressureAssembly<exec, mem> ppe;
+        const auto& system = ppe.assemble( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
+        const int m = system.unknowns;
 
-        Kokkos::View<double*, mem> p( "p", s.n );
-        ScaledCG<exec, mem> cg( 1.0e-12, 5000 );
-        const SolveInfo info = cg.solve( system.A, system.b, p );
-        EXPECT_TRUE( info.converged ) << info.residual;
-        EXPECT_GT( info.iterations, 5 );
+        // One row per unknown: the particles that carry a pressure (not dummy) and are not on the surface.
+        const auto nh = test::toHostView( n_star );
+        const auto row_of = test::toHostView( system.row_of );
+        int expected_unknowns = 0;
+        for ( int i = 0; i < s.n; ++i )
+        {
+            const bool unknown = h.type[i] != Dummy && nh( i ) >= 0.97 * op.n0;
+            EXPECT_EQ( row_of( i ) >= 0, unknown ) << "particle " << i;
+            if ( unknown )
+            {
+                EXPECT_EQ( row_of( i ), expected_unknowns ) << "compact numbering in particle order";
+                ++expected_unknowns;
+            }
+        }
+        EXPECT_EQ( m, expected_unknowns );
+        EXPECT_GT( m, 100 );
+        EXPECT_LT( m, s.n );
 
         // The same matrix into Eigen.
         const auto row_map = test::toHostView( system.A.graph.row_map );
         const auto entries = test::toHostView( system.A.graph.entries );
         const auto values = test::toHostView( system.A.values );
         const auto b = test::toHostView( system.b );
-        const auto unknown = test::toHostView( system.unknown );
         std::vector<Eigen::Triplet<double>> triplets;
-        int unknowns = 0;
-        for ( int i = 0; i < s.n; ++i )
-        {
-            unknowns += unknown( i );
+        for ( int i = 0; i < m; ++i )
             for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
             {
                 triplets.emplace_back( i, entries( k ), values( k ) );
+                EXPECT_NE( values( k ), 0.0 ) << "no stored zeros, row " << i;
                 if ( k > row_map( i ) )
                 {
                     ASSERT_LT( entries( k - 1 ), entries( k ) ) << "row " << i << " sorted";
                 }
             }
-        }
-        EXPECT_GT( unknowns, 100 );
-        EXPECT_LT( unknowns, s.n );
-        Eigen::SparseMatrix<double> A( s.n, s.n );
+        Eigen::SparseMatrix<double> A( m, m );
         A.setFromTriplets( triplets.begin(), triplets.end() );
         const Eigen::SparseMatrix<double> At = A.transpose();
         EXPECT_LT( ( A - At ).norm(), 1.0e-12 * A.norm() ) << "symmetric";
-        Eigen::VectorXd rhs( s.n );
-        for ( int i = 0; i < s.n; ++i )
+        Eigen::VectorXd rhs( m );
+        for ( int i = 0; i < m; ++i )
             rhs( i ) = b( i );
         Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper> eigen;
         eigen.setTolerance( 1.0e-14 );
@@ -125,15 +133,27 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         eigen.compute( A );
         const Eigen::VectorXd reference = eigen.solve( rhs );
         ASSERT_EQ( eigen.info(), Eigen::Success );
-        const auto ph = test::toHostView( p );
-        double diff = 0.0, norm = 0.0, pmax = 0.0;
-        for ( int i = 0; i < s.n; ++i )
-        {
-            diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
-            norm += reference( i ) * reference( i );
-            pmax = std::max( pmax, reference( i ) );
-        }
-        EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D";
-        EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
+
+        // Both implementations of the scaled CG, from a zero and from a warm start.
+        for ( auto kernels : { CGKernels::Fused, CGKernels::KokkosKernels } )
+            for ( double start : { 0.0, 1000.0 } )
+            {
+                Kokkos::View<double*, mem> p( "p", m );
+                Kokkos::deep_copy( p, start );
+                ScaledCG<exec, mem> cg( 1.0e-12, 5000, kernels );
+                const SolveInfo info = cg.solve( system.A, system.b, p );
+                EXPECT_TRUE( info.converged ) << info.residual;
+                EXPECT_GT( info.iterations, 5 );
+                const auto ph = test::toHostView( p );
+                double diff = 0.0, norm = 0.0, pmax = 0.0;
+                for ( int i = 0; i < m; ++i )
+                {
+                    diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+                    norm += reference( i ) * reference( i );
+                    pmax = std::max( pmax, reference( i ) );
+                }
+                EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D " << cgKernelsName( kernels );
+                EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
+            }
     }
 }

@@ -312,6 +312,8 @@ void applyOverride( toml::table& root, const std::string& assignment )
 
 const char* sourceName( const SourceKind kind ) { return kind == SourceKind::Standard ? "standard" : "improved"; }
 
+const char* cgKernelsName( const CGKernels kind ) { return kind == CGKernels::Fused ? "fused" : "kokkos-kernels"; }
+
 Case readCase( const std::string& path, const std::vector<std::string>& overrides )
 {
     toml::table root;
@@ -370,9 +372,17 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
     c.restitution = in.number( "method.restitution", c.restitution );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
+    c.neighbor_skin = in.number( "method.neighbor_skin", c.neighbor_skin );
 
     c.cg_tolerance = in.number( "solver.tolerance", c.cg_tolerance );
     c.cg_max_iterations = in.integer( "solver.max_iterations", c.cg_max_iterations );
+    const std::string kernels = in.string( "solver.kernels", std::string( "fused" ) );
+    if ( kernels == "fused" )
+        c.cg_kernels = CGKernels::Fused;
+    else if ( kernels == "kokkos-kernels" )
+        c.cg_kernels = CGKernels::KokkosKernels;
+    else
+        in.error( "solver.kernels", "unknown kernels '" + kernels + "' (use fused or kokkos-kernels)" );
 
     c.end_time = in.quantity( "time.end", time_units, "time", std::nullopt );
     c.dt_max = in.quantity( "time.dt_max", time_units, "time", std::nullopt );
@@ -463,6 +473,8 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         in.error( "method.compressibility", "must not be negative" );
     if ( c.reorder_interval < 0 )
         in.error( "method.reorder_interval", "must not be negative (0: never reorder)" );
+    if ( !( c.neighbor_skin >= 0.0 && c.neighbor_skin <= 4.0 ) )
+        in.error( "method.neighbor_skin", "must be between 0 and 4 (in units of the spacing)" );
     if ( !( c.cg_tolerance > 0.0 && c.cg_tolerance < 1.0 ) )
         in.error( "solver.tolerance", "must lie in (0, 1)" );
     if ( c.cg_max_iterations < 1 )
@@ -550,8 +562,11 @@ std::string resolvedCaseToml( const Case& c )
                                      { "collision", c.collision },
                                      { "collision_distance", c.collision_distance },
                                      { "restitution", c.restitution },
-                                     { "reorder_interval", c.reorder_interval } } );
-    t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance }, { "max_iterations", c.cg_max_iterations } } );
+                                     { "reorder_interval", c.reorder_interval },
+                                     { "neighbor_skin", c.neighbor_skin } } );
+    t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },
+                                     { "max_iterations", c.cg_max_iterations },
+                                     { "kernels", cgKernelsName( c.cg_kernels ) } } );
     t.insert( "time", toml::table{ { "end", withUnit( c.end_time, "s" ) },
                                    { "dt_max", withUnit( c.dt_max, "s" ) },
                                    { "courant", c.courant },

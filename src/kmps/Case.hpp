@@ -16,6 +16,13 @@ enum class SourceKind
     Improved, // Eq. 7 of Kakuda et al. (after Kondo & Koshizuka 2011)
 };
 
+// How the scaled CG is carried out (the same iteration either way; see ScaledCG.hpp).
+enum class CGKernels
+{
+    Fused,         // three kernels per iteration
+    KokkosKernels, // Kokkos Kernels' spmv, dot, axpby, mult
+};
+
 using Vec3 = std::array<double, 3>;
 
 struct Box
@@ -57,10 +64,13 @@ struct Case
     double collision_distance = 0.5; // in l0
     double restitution = 0.2;
     int reorder_interval = 10; // steps between reorderings of the particles by cell
+    double neighbor_skin = 0.5; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
+                                // when a particle has moved half of it (0: rebuilt at every use)
 
     // [solver]
     double cg_tolerance = 1.0e-8;
     int cg_max_iterations = 2000;
+    CGKernels cg_kernels = CGKernels::Fused;
 
     // [time]
     double end_time = 0.0;
@@ -101,5 +111,6 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
 std::string resolvedCaseToml( const Case& c );
 
 const char* sourceName( SourceKind kind );
+const char* cgKernelsName( CGKernels kind );
 
 } // namespace kmps

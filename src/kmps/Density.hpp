@@ -25,7 +25,7 @@ void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokko
             {
                 const int j = neighbors( k );
                 const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                sum += weight( kind, math::sqrt( dx * dx + dy * dy + dz * dz ), re );
+                sum += weightOfSquared( kind, dx * dx + dy * dy + dz * dz, re );
             }
             density( i ) = sum;
         } );

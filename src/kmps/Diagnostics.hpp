@@ -105,7 +105,7 @@ ProbeReading readProbe( const ExecutionSpace& space, const Operator& op, const P
         if ( type( i ) == Dummy )
             return 0.0;
         const double dx = x( i, 0 ) - px, dy = x( i, 1 ) - py, dz = x( i, 2 ) - pz;
-        return weight( kind, math::sqrt( dx * dx + dy * dy + dz * dz ), re );
+        return weightOfSquared( kind, dx * dx + dy * dy + dz * dz, re );
     };
     double wp = 0.0, wsum = 0.0, pid = 0.0;
     Kokkos::parallel_reduce(

@@ -33,6 +33,26 @@ class ScopedRegion
     ScopedRegion& operator=( const ScopedRegion& ) = delete;
 };
 
+// Two sums from one parallel_reduce (the CG's r.z and r.r). Kokkos 3 joins through volatile references, which
+// Kokkos 4 deprecates.
+struct SumPair
+{
+    double first = 0.0;
+    double second = 0.0;
+    KOKKOS_INLINE_FUNCTION void operator+=( const SumPair& o )
+    {
+        first += o.first;
+        second += o.second;
+    }
+#if KOKKOS_VERSION < 40000
+    KOKKOS_INLINE_FUNCTION void operator+=( const volatile SumPair& o ) volatile
+    {
+        first += o.first;
+        second += o.second;
+    }
+#endif
+};
+
 // The command-line flag that sets the host thread count: renamed in Kokkos 3.7.
 inline const char* kokkosThreadsFlag()
 {

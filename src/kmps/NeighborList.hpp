@@ -1,9 +1,19 @@
 #pragma once
 // Stage 1, neighbor search: a cell list (count -> scan -> fill) and from it a CSR list of the neighbors j != i
 // with |r_j - r_i| < radius, each row sorted by index so that every sum over neighbors is taken in one order on
-// every backend.
+// every backend. Rows are built for the first `rows` particles only (the solver keeps fluid, then wall, then
+// dummy particles, so that a stage asks for exactly the rows it needs); every particle is a candidate neighbor.
+//
+// A list built with a radius re + skin serves every use at radius re while no particle has moved by half the skin
+// since it was built (VerletCheck below): the extra pairs carry a zero weight, so the sums are the same as with an
+// exact list, bit for bit.
 #include <kmps/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
 
 namespace kmps
 {
@@ -14,6 +24,7 @@ struct NeighborList
     Kokkos::View<int*, MemorySpace> offsets;   // row i is neighbors(offsets(i) .. offsets(i+1)-1)
     Kokkos::View<int*, MemorySpace> neighbors;
     double radius = 0.0;
+    int rows = 0;
 };
 
 // Sorts a[begin, end) in place; rows arrive nearly sorted, for which insertion sort is linear.
@@ -48,6 +59,7 @@ class NeighborSearch
         : _dim( dim )
         , _radius( radius )
     {
+        _block_end[0] = _block_end[1] = _block_end[2] = std::numeric_limits<int>::max();
         for ( int d = 0; d < 3; ++d )
         {
             _lo[d] = domain.lo[d];
@@ -55,23 +67,52 @@ class NeighborSearch
                                                                            cells_per_radius / radius ) ) )
                                 : 1;
         }
-        const int ncells = _ncell[0] * _ncell[1] * _ncell[2];
-        _cell_offsets = int_view( "kmps::neighbors::cell_offsets", ncells + 1 );
-        _cell_cursor = int_view( "kmps::neighbors::cell_cursor", ncells );
+        allocateCells();
+    }
+
+    // The particles fall into up to three blocks of consecutive indices, [0, ends[0]), [ends[0], ends[1]), ...,
+    // each kept in cell order by the solver (fluid, wall, dummy). Each block has its own cells and a row visits
+    // the blocks one after the other: its candidates then arrive in (nearly) increasing index order.
+    void setBlocks( const std::vector<int>& ends )
+    {
+        for ( int b = 0; b < 3; ++b )
+            _block_end[b] = b < static_cast<int>( ends.size() ) ? ends[b] : std::numeric_limits<int>::max();
+        _nblocks = std::max( 1, std::min( 3, static_cast<int>( ends.size() ) ) );
+        allocateCells();
     }
 
     double radius() const { return _radius; }
-    int numCells() const { return _ncell[0] * _ncell[1] * _ncell[2]; }
+    std::size_t bytes() const
+    {
+        return sizeof( int ) * ( _cell_offsets.span() + _cell_cursor.span() + _cell_of.span() + _cell_particles.span() );
+    }
+    int numCells() const { return _nblocks * _ncell[0] * _ncell[1] * _ncell[2]; }
+
+    // The cell of a point in one block, on the host (the order the solver keeps each block in).
+    int cellOf( const double x, const double y, const double z ) const
+    {
+        const double h = _radius / cells_per_radius;
+        return cellIndex( x, _lo[0], h, _ncell[0] ) +
+               _ncell[0] * ( cellIndex( y, _lo[1], h, _ncell[1] ) + _ncell[1] * cellIndex( z, _lo[2], h, _ncell[2] ) );
+    }
 
     // The particles of cell c are cellParticles()(cellOffsets()(c) .. cellOffsets()(c+1)-1), in index order.
     const int_view& cellOffsets() const { return _cell_offsets; }
     const int_view& cellParticles() const { return _cell_particles; }
 
+    // Rows for all n particles.
     void build( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list )
+    {
+        build( space, x, n, n, list );
+    }
+
+    // Rows for particles [0, rows), against all n.
+    void build( const ExecutionSpace& space, const position_view& x, const int n, const int rows,
+                NeighborList<MemorySpace>& list )
     {
         ScopedRegion region( "kmps::neighbors" );
         buildCells( space, x, n );
-        buildList( space, x, n, list );
+        buildList( space, x, rows, list );
     }
 
     // The cell list alone, count -> scan -> fill, each cell sorted by particle index.
@@ -84,6 +125,8 @@ class NeighborSearch
                 int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::cell_particles" ), n );
         }
         const int ncells = numCells();
+        const int block_cells = _ncell[0] * _ncell[1] * _ncell[2];
+        const int end0 = _block_end[0], end1 = _block_end[1];
         auto cell_of = _cell_of;
         auto cursor = _cell_cursor;
         auto offsets = _cell_offsets;
@@ -95,8 +138,10 @@ class NeighborSearch
         Kokkos::parallel_for(
             "kmps::neighbors::cell_count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             KOKKOS_LAMBDA( const int i ) {
+                const int block = i < end0 ? 0 : ( i < end1 ? 1 : 2 );
                 const int c = cellIndex( x( i, 0 ), lo0, h, n0 ) +
-                              n0 * ( cellIndex( x( i, 1 ), lo1, h, n1 ) + n1 * cellIndex( x( i, 2 ), lo2, h, n2 ) );
+                              n0 * ( cellIndex( x( i, 1 ), lo1, h, n1 ) + n1 * cellIndex( x( i, 2 ), lo2, h, n2 ) ) +
+                              block * block_cells;
                 cell_of( i ) = c;
                 Kokkos::atomic_add( &cursor( c ), 1 );
             } );
@@ -128,36 +173,38 @@ class NeighborSearch
         int_view cell_of, cell_offsets, particles;
         position_view x;
         int ncell[3];
+        int nblocks;
         double r2max;
 
-        // Visits the cells within cells_per_radius of particle i's in increasing cell index and calls f(j) for
-        // each j != i with |r_j - r_i| < radius.
+        // Visits, block by block, the cells within cells_per_radius of particle i's in increasing cell index and
+        // calls f(j) for each j != i with |r_j - r_i| < radius.
         template <class F>
         KOKKOS_INLINE_FUNCTION void forEachNeighbor( const int i, F&& f ) const
         {
             const int n0 = ncell[0], n1 = ncell[1], n2 = ncell[2];
-            const int c = cell_of( i );
+            const int block_cells = n0 * n1 * n2;
+            const int c = cell_of( i ) % block_cells;
             const int cx = c % n0, cy = ( c / n0 ) % n1, cz = c / ( n0 * n1 );
             constexpr int m = cells_per_radius;
-            for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
-                for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
-                {
-                    // Cells cx-m..cx+m of one row are contiguous: one range of the cell list.
-                    const int row = n0 * ( ky + n1 * kz );
-                    const int first = cell_offsets( row + ( cx > m ? cx - m : 0 ) );
-                    const int last = cell_offsets( row + ( cx + m < n0 ? cx + m : n0 - 1 ) + 1 );
-                    for ( int s = first; s < last; ++s )
+            const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
+            for ( int block = 0; block < nblocks; ++block )
+                for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
+                    for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
                     {
-                        const int j = particles( s );
-                        if ( j == i )
-                            continue;
-                        const double dx = x( j, 0 ) - x( i, 0 );
-                        const double dy = x( j, 1 ) - x( i, 1 );
-                        const double dz = x( j, 2 ) - x( i, 2 );
-                        if ( dx * dx + dy * dy + dz * dz < r2max )
-                            f( j );
+                        // Cells cx-m..cx+m of one row are contiguous: one range of the cell list.
+                        const int row = n0 * ( ky + n1 * kz ) + block * block_cells;
+                        const int first = cell_offsets( row + ( cx > m ? cx - m : 0 ) );
+                        const int last = cell_offsets( row + ( cx + m < n0 ? cx + m : n0 - 1 ) + 1 );
+                        for ( int s = first; s < last; ++s )
+                        {
+                            const int j = particles( s );
+                            const double dx = x( j, 0 ) - xi;
+                            const double dy = x( j, 1 ) - yi;
+                            const double dz = x( j, 2 ) - zi;
+                            if ( j != i && dx * dx + dy * dy + dz * dz < r2max )
+                                f( j );
+                        }
                     }
-                }
         }
     };
 
@@ -176,13 +223,14 @@ class NeighborSearch
     // functions.)
     void buildList( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list )
     {
-        if ( static_cast<int>( list.offsets.extent( 0 ) ) != n + 1 )
+        if ( static_cast<int>( list.offsets.extent( 0 ) ) < n + 1 )
             list.offsets = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::offsets" ),
                                      n + 1 );
         list.radius = _radius;
+        list.rows = n;
         auto offsets = list.offsets;
-        const CellGrid grid{ _cell_of, _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
-                             _radius * _radius };
+        const CellGrid grid{ _cell_of,  _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
+                             _nblocks, _radius * _radius };
 
         Kokkos::parallel_scan(
             "kmps::neighbors::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n + 1 ),
@@ -209,11 +257,48 @@ class NeighborSearch
     }
 
   private:
+    void allocateCells()
+    {
+        const int ncells = numCells();
+        _cell_offsets = int_view( "kmps::neighbors::cell_offsets", ncells + 1 );
+        _cell_cursor = int_view( "kmps::neighbors::cell_cursor", ncells );
+    }
+
     int _dim;
     double _radius;
     double _lo[3];
     int _ncell[3];
+    int _block_end[3];
+    int _nblocks = 1;
     int_view _cell_offsets, _cell_cursor, _cell_of, _cell_particles;
 };
+
+// The largest displacement of particles [0, n) between two position sets: a Verlet list built at x_ref with a
+// skin s serves positions x while 2 * maxDisplacement(x, x_ref) < s.
+template <class ExecutionSpace, class MemorySpace>
+double maxDisplacement( const ExecutionSpace& space, const Kokkos::View<double* [3], MemorySpace>& x,
+                        const Kokkos::View<double* [3], MemorySpace>& x_ref, const int n )
+{
+    double d2max = 0.0;
+    Kokkos::parallel_reduce(
+        "kmps::neighbors::max_displacement", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+        KOKKOS_LAMBDA( const int i, double& m ) {
+            const double dx = x( i, 0 ) - x_ref( i, 0 ), dy = x( i, 1 ) - x_ref( i, 1 ), dz = x( i, 2 ) - x_ref( i, 2 );
+            const double d2 = dx * dx + dy * dy + dz * dz;
+            // NaN must force a rebuild (and the blow-up check will report it).
+            const double v = d2 == d2 ? d2 : 1.0e300;
+            if ( v > m )
+                m = v;
+        },
+        Kokkos::Max<double>( d2max ) );
+    return std::sqrt( d2max );
+}
+
+// Whether a list with skin `skin` built at x_ref still holds every pair within its radius minus the skin. A skin of
+// zero asks for a rebuild whenever anything moved.
+inline bool verletListValid( const double max_displacement, const double skin )
+{
+    return max_displacement == 0.0 || 2.0 * max_displacement < skin;
+}
 
 } // namespace kmps

@@ -40,7 +40,7 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                     continue;
                 const double d[3] = { x( j, 0 ) - x( i, 0 ), x( j, 1 ) - x( i, 1 ), x( j, 2 ) - x( i, 2 ) };
                 const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                const double w = weight( kind, math::sqrt( r2 ), re );
+                const double w = weightOfSquared( kind, r2, re );
                 if ( w == 0.0 )
                     continue;
                 const double f = ( phi( j ) - phi_hat ) * w / r2;
@@ -71,7 +71,7 @@ void laplacian( const ExecutionSpace& space, const Operator& op, const Kokkos::V
             {
                 const int j = neighbors( k );
                 const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                const double w = weight( kind, math::sqrt( dx * dx + dy * dy + dz * dz ), re );
+                const double w = weightOfSquared( kind, dx * dx + dy * dy + dz * dz, re );
                 for ( int a = 0; a < 3; ++a )
                     s[a] += ( phi( j, a ) - phi( i, a ) ) * w;
             }

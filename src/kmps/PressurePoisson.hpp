@@ -4,7 +4,7 @@
 //     (2d / (n0 lambda rho0)) sum_j w_ij (p_i - p_j) + (alpha / dt^2) p_i = S_i
 // where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
-// particles get the row p_i = 0. The matrix is symmetric positive definite.
+// particles have p = 0 and no row. The matrix is symmetric positive definite.
 #include <kmps/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -48,98 +48,169 @@ struct PressureSystem
 {
     using device = Kokkos::Device<ExecutionSpace, typename MemorySpace::memory_space>;
     using matrix = KokkosSparse::CrsMatrix<double, int, device, void, int>;
-    matrix A;
-    Kokkos::View<double*, MemorySpace> b;
-    Kokkos::View<int*, MemorySpace> unknown; // 1: a pressure unknown; 0: p = 0 (surface or dummy)
+    matrix A;                                   // unknowns x unknowns
+    Kokkos::View<double*, MemorySpace> b;       // one entry per unknown
+    Kokkos::View<int*, MemorySpace> row_of;     // particle -> its row, -1 where p = 0 (surface or dummy)
+    Kokkos::View<int*, MemorySpace> particle_of; // row -> particle
+    int unknowns = 0;
 };
 
-// Assembles the PPE at the predicted positions x* with their neighbor list (pressure radius). Row i holds the
-// diagonal and the neighbors of i in index order, the entries to particles that are not unknowns being zero, so
-// that the row structure is the neighbor list's.
+// Assembles the PPE at the predicted positions x* with their neighbor list (pressure radius, possibly with a
+// skin). Only the pressure unknowns get a row (compact numbering, in particle order); each row holds the diagonal
+// and the unknown neighbors within re in increasing order, so that its structure is the neighbor list's less the
+// particles whose pressure is zero. The arrays keep their capacity from step to step.
 template <class ExecutionSpace, class MemorySpace>
-PressureSystem<ExecutionSpace, MemorySpace>
-assemblePressure( const ExecutionSpace& space, const Operator& op, const PressureParameters& par, const double dt,
-                  const Kokkos::View<double* [3], MemorySpace>& x, const Kokkos::View<int*, MemorySpace>& type,
-                  const NeighborList<MemorySpace>& list, const Kokkos::View<double*, MemorySpace>& n_star,
-                  const Kokkos::View<double*, MemorySpace>& n_k, const Kokkos::View<double*, MemorySpace>& n_prev,
-                  const int n )
+class PressureAssembly
 {
-    ScopedRegion region( "kmps::ppe::assemble" );
-    using system = PressureSystem<ExecutionSpace, MemorySpace>;
-    const auto offsets = list.offsets;
-    const auto neighbors = list.neighbors;
-    int nnz = 0;
-    Kokkos::deep_copy( nnz, Kokkos::subview( offsets, n ) );
-    nnz += n;
+  public:
+    using system_type = PressureSystem<ExecutionSpace, MemorySpace>;
+    using int_view = Kokkos::View<int*, MemorySpace>;
+    using double_view = Kokkos::View<double*, MemorySpace>;
 
-    Kokkos::View<int*, MemorySpace> unknown( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::unknown" ),
-                                             n );
-    Kokkos::View<int*, MemorySpace> row_map( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::row_map" ),
-                                             n + 1 );
-    Kokkos::View<int*, MemorySpace> entries( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::entries" ),
-                                             nnz );
-    Kokkos::View<double*, MemorySpace> values( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::values" ),
-                                               nnz );
-    Kokkos::View<double*, MemorySpace> b( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::source" ), n );
+    // Rows are considered for the list's rows (fluid and wall); every other particle has p = 0.
+    const system_type& assemble( const ExecutionSpace& space, const Operator& op, const PressureParameters& par,
+                                 const double dt, const Kokkos::View<double* [3], MemorySpace>& x,
+                                 const int_view& type, const NeighborList<MemorySpace>& list,
+                                 const double_view& n_star, const double_view& n_k, const double_view& n_prev,
+                                 const int n )
+    {
+        ScopedRegion region( "kmps::ppe::assemble" );
+        const int rows = list.rows;
+        grow( n, rows );
+        const auto offsets = list.offsets;
+        const auto neighbors = list.neighbors;
+        const auto row_of = _row_of;
+        const auto particle_of = _particle_of;
+        const auto row_map = _row_map;
 
-    const double n0 = op.n0;
-    const double threshold = par.surface_threshold * n0;
-    Kokkos::parallel_for(
-        "kmps::ppe::free_surface", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n + 1 ),
-        KOKKOS_LAMBDA( const int i ) {
-            row_map( i ) = offsets( i ) + i;
-            if ( i < n )
-                unknown( i ) = type( i ) != Dummy && n_star( i ) >= threshold ? 1 : 0;
-        } );
-
-    const WeightKind kind = op.weight;
-    const double re = op.re;
-    const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
-    const double diag_shift = par.compressibility / ( dt * dt );
-    const SourceKind source = par.source;
-    const double beta = par.beta, gamma = par.gamma;
-    Kokkos::parallel_for(
-        "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
-            const bool row_unknown = unknown( i ) == 1;
-            int e = row_map( i );
-            double diag = 0.0;
-            int diag_slot = -1;
-            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-            {
-                const int j = neighbors( k );
-                if ( diag_slot < 0 && j > i )
-                    diag_slot = e++;
-                double a = 0.0;
-                if ( row_unknown && type( j ) != Dummy )
+        // Free surface (n* < beta_s n0) and the compact numbering of the unknowns.
+        const double n0 = op.n0;
+        const double threshold = par.surface_threshold * n0;
+        int unknowns = 0;
+        Kokkos::parallel_scan(
+            "kmps::ppe::free_surface", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            KOKKOS_LAMBDA( const int i, int& sum, const bool final ) {
+                const bool unknown = i < rows && type( i ) != Dummy && n_star( i ) >= threshold;
+                if ( final )
                 {
-                    const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                    const double w = coef * weight( kind, math::sqrt( dx * dx + dy * dy + dz * dz ), re );
-                    diag += w;
-                    if ( unknown( j ) == 1 )
-                        a = -w;
+                    row_of( i ) = unknown ? sum : -1;
+                    if ( unknown )
+                        particle_of( sum ) = i;
                 }
-                entries( e ) = j;
-                values( e ) = a;
-                ++e;
-            }
-            if ( diag_slot < 0 )
-                diag_slot = e;
-            entries( diag_slot ) = i;
-            if ( row_unknown )
-            {
+                sum += unknown ? 1 : 0;
+            },
+            unknowns );
+        _system.unknowns = unknowns;
+
+        // Row lengths (diagonal + unknown neighbors within re), then their offsets.
+        const double re2 = op.re * op.re;
+        Kokkos::parallel_scan(
+            "kmps::ppe::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns + 1 ),
+            KOKKOS_LAMBDA( const int r, int& sum, const bool final ) {
+                int count = 0;
+                if ( r < unknowns )
+                {
+                    const int i = particle_of( r );
+                    count = 1;
+                    for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                    {
+                        const int j = neighbors( k );
+                        const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
+                        if ( row_of( j ) >= 0 && dx * dx + dy * dy + dz * dz < re2 )
+                            ++count;
+                    }
+                }
+                if ( final )
+                    row_map( r ) = sum;
+                sum += count;
+            } );
+        int nnz = 0;
+        Kokkos::deep_copy( space, nnz, Kokkos::subview( row_map, unknowns ) );
+        space.fence();
+        if ( static_cast<int>( _entries.extent( 0 ) ) < nnz )
+        {
+            const int capacity = nnz + nnz / 4;
+            _entries = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::entries" ), capacity );
+            _values = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::values" ), capacity );
+        }
+        const auto entries = _entries;
+        const auto values = _values;
+        const auto b = _b;
+
+        const WeightKind kind = op.weight;
+        const double re = op.re;
+        const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
+        const double diag_shift = par.compressibility / ( dt * dt );
+        const SourceKind source = par.source;
+        const double beta = par.beta, gamma = par.gamma;
+        Kokkos::parallel_for(
+            "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
+            KOKKOS_LAMBDA( const int r ) {
+                const int i = particle_of( r );
+                int e = row_map( r );
+                double diag = 0.0;
+                int diag_slot = -1;
+                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                {
+                    const int j = neighbors( k );
+                    if ( type( j ) == Dummy )
+                        continue;
+                    const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
+                    const double r2 = dx * dx + dy * dy + dz * dz;
+                    if ( r2 >= re2 )
+                        continue;
+                    const double w = coef * weightOfSquared( kind, r2, re );
+                    diag += w;
+                    const int column = row_of( j );
+                    if ( column < 0 )
+                        continue; // a surface neighbor: p_j = 0
+                    if ( diag_slot < 0 && j > i )
+                        diag_slot = e++;
+                    entries( e ) = column;
+                    values( e ) = -w;
+                    ++e;
+                }
+                if ( diag_slot < 0 )
+                    diag_slot = e;
+                entries( diag_slot ) = r;
                 values( diag_slot ) = diag + diag_shift;
-                b( i ) = source == SourceKind::Standard
+                b( r ) = source == SourceKind::Standard
                              ? standardSource( n_star( i ), n0, dt )
                              : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
-            }
-            else
-            {
-                values( diag_slot ) = 1.0;
-                b( i ) = 0.0;
-            }
-        } );
-    typename system::matrix A( "kmps::ppe::matrix", n, n, nnz, values, row_map, entries );
-    return { A, b, unknown };
-}
+            } );
+        const auto range = Kokkos::make_pair( 0, nnz );
+        _system.A = typename system_type::matrix( "kmps::ppe::matrix", unknowns, unknowns, nnz,
+                                                  Kokkos::subview( _values, range ), Kokkos::subview( row_map, Kokkos::make_pair( 0, unknowns + 1 ) ),
+                                                  Kokkos::subview( _entries, range ) );
+        _system.b = Kokkos::subview( _b, Kokkos::make_pair( 0, unknowns ) );
+        _system.row_of = _row_of;
+        _system.particle_of = _particle_of;
+        return _system;
+    }
+
+    const system_type& system() const { return _system; }
+    std::size_t bytes() const
+    {
+        return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _entries.span() ) +
+               sizeof( double ) * ( _values.span() + _b.span() );
+    }
+
+  private:
+    void grow( const int n, const int rows )
+    {
+        if ( static_cast<int>( _row_of.extent( 0 ) ) < n )
+            _row_of = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::row_of" ), n );
+        if ( static_cast<int>( _particle_of.extent( 0 ) ) < rows )
+        {
+            _particle_of = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::particle_of" ), rows );
+            _row_map = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::row_map" ), rows + 1 );
+            _b = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::source" ), rows );
+        }
+    }
+
+    system_type _system;
+    int_view _row_of, _particle_of, _row_map, _entries;
+    double_view _values, _b;
+};
 
 } // namespace kmps

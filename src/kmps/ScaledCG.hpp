@@ -1,6 +1,11 @@
 #pragma once
-// The scaled (diagonally preconditioned) conjugate gradient of Kakuda et al., on Kokkos Kernels: spmv, dot,
-// axpby and the element-wise mult that applies the inverse diagonal.
+// The scaled (diagonally preconditioned) conjugate gradient of Kakuda et al. Two implementations of the same
+// iteration, chosen by [solver] kernels:
+//  - "fused" (default): three kernels and two reductions per iteration (q = A p with p.q; the updates of x and r
+//    with r.z and r.r, z = D^-1 r never stored; p = z + beta p), for GPUs and for small CPU runs where each
+//    launch costs;
+//  - "kokkos-kernels": Kokkos Kernels' spmv, dot, axpby and mult, seven calls per iteration.
+#include <kmps/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
 #include <KokkosBlas1_axpby.hpp>
@@ -10,6 +15,7 @@
 #include <KokkosSparse_spmv.hpp>
 
 #include <cmath>
+#include <string>
 
 namespace kmps
 {
@@ -19,6 +25,7 @@ struct SolveInfo
     int iterations = 0;
     double residual = 0.0; // ||b - A x|| / ||b||
     bool converged = false;
+    double iteration_seconds = 0.0; // time in the iterations (fenced), when profiling
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -29,85 +36,168 @@ class ScaledCG
     using matrix = KokkosSparse::CrsMatrix<double, int, Kokkos::Device<ExecutionSpace, typename MemorySpace::memory_space>,
                                            void, int>;
 
-    ScaledCG( const double tolerance, const int max_iterations )
+    ScaledCG( const double tolerance, const int max_iterations, const CGKernels kernels = CGKernels::Fused )
         : _tolerance( tolerance )
         , _max_iterations( max_iterations )
+        , _kernels( kernels )
     {
     }
+
+    // With profiling on, the iterations are fenced and timed (SolveInfo::iteration_seconds).
+    void setProfiling( const bool on ) { _profile = on; }
 
     // Solves A x = b from the initial guess in x (warm start).
     SolveInfo solve( const matrix& A, const vector& b, const vector& x )
     {
         ScopedRegion region( "kmps::ppe::solve" );
         const int n = A.numRows();
-        resize( n );
-        auto dinv = _dinv;
+        reserve( n );
+        const auto range = Kokkos::make_pair( 0, n );
+        const vector r = Kokkos::subview( _r, range ), z = Kokkos::subview( _z, range ),
+                     p = Kokkos::subview( _p, range ), q = Kokkos::subview( _q, range ),
+                     dinv = Kokkos::subview( _dinv, range );
         const auto row_map = A.graph.row_map;
         const auto entries = A.graph.entries;
         const auto values = A.values;
-        Kokkos::parallel_for(
-            "kmps::ppe::cg::inverse_diagonal", Kokkos::RangePolicy<ExecutionSpace>( 0, n ),
-            KOKKOS_LAMBDA( const int i ) {
-                double d = 0.0;
+        ExecutionSpace space;
+
+        // D^-1; r = b - A x; p = D^-1 r; r.z, r.r and b.b.
+        double bb = 0.0;
+        SumPair sums;
+        Kokkos::parallel_reduce(
+            "kmps::ppe::cg::start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            KOKKOS_LAMBDA( const int i, double& sum ) {
+                double d = 0.0, ax = 0.0;
                 for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
+                {
                     if ( entries( k ) == i )
                         d += values( k );
+                    ax += values( k ) * x( entries( k ) );
+                }
                 dinv( i ) = 1.0 / d;
-            } );
+                r( i ) = b( i ) - ax;
+                sum += b( i ) * b( i );
+            },
+            Kokkos::Sum<double>( bb ) );
+        Kokkos::parallel_reduce(
+            "kmps::ppe::cg::start_dots", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            KOKKOS_LAMBDA( const int i, SumPair& s ) {
+                const double zi = dinv( i ) * r( i );
+                p( i ) = zi;
+                s.first += r( i ) * zi;
+                s.second += r( i ) * r( i );
+            },
+            sums );
 
         SolveInfo info;
-        const double bnorm = std::sqrt( KokkosBlas::dot( b, b ) );
+        const double bnorm = std::sqrt( bb );
         if ( bnorm == 0.0 )
         {
             Kokkos::deep_copy( x, 0.0 );
             info.converged = true;
             return info;
         }
-        // r = b - A x; z = D^-1 r; p = z
-        Kokkos::deep_copy( _r, b );
-        KokkosSparse::spmv( "N", -1.0, A, x, 1.0, _r );
-        KokkosBlas::mult( 0.0, _z, 1.0, _dinv, _r );
-        Kokkos::deep_copy( _p, _z );
-        double rz = KokkosBlas::dot( _r, _z );
-        info.residual = std::sqrt( KokkosBlas::dot( _r, _r ) ) / bnorm;
+        double rz = sums.first;
+        info.residual = std::sqrt( sums.second ) / bnorm;
+        Kokkos::Timer timer;
+        if ( _kernels == CGKernels::KokkosKernels )
+            Kokkos::deep_copy( z, p );
         while ( info.residual > _tolerance && info.iterations < _max_iterations )
         {
-            KokkosSparse::spmv( "N", 1.0, A, _p, 0.0, _Ap );
-            const double pAp = KokkosBlas::dot( _p, _Ap );
-            if ( !( pAp > 0.0 ) ) // breakdown (or NaN): stop and report the residual reached
-                break;
-            const double alpha = rz / pAp;
-            KokkosBlas::axpby( alpha, _p, 1.0, x );
-            KokkosBlas::axpby( -alpha, _Ap, 1.0, _r );
-            KokkosBlas::mult( 0.0, _z, 1.0, _dinv, _r );
-            const double rz_next = KokkosBlas::dot( _r, _z );
-            KokkosBlas::axpby( 1.0, _z, rz_next / rz, _p );
+            double rr = 0.0, rz_next = 0.0;
+            if ( _kernels == CGKernels::Fused )
+            {
+                // q = A p and p.q in one pass over the matrix.
+                double pAp = 0.0;
+                Kokkos::parallel_reduce(
+                    "kmps::ppe::cg::spmv_dot", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                    KOKKOS_LAMBDA( const int i, double& sum ) {
+                        double s = 0.0;
+                        for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
+                            s += values( k ) * p( entries( k ) );
+                        q( i ) = s;
+                        sum += p( i ) * s;
+                    },
+                    Kokkos::Sum<double>( pAp ) );
+                if ( !( pAp > 0.0 ) ) // breakdown (or NaN): stop and report the residual reached
+                    break;
+                const double alpha = rz / pAp;
+                SumPair next;
+                Kokkos::parallel_reduce(
+                    "kmps::ppe::cg::update", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                    KOKKOS_LAMBDA( const int i, SumPair& s ) {
+                        x( i ) += alpha * p( i );
+                        const double ri = r( i ) - alpha * q( i );
+                        r( i ) = ri;
+                        s.first += ri * dinv( i ) * ri;
+                        s.second += ri * ri;
+                    },
+                    next );
+                rz_next = next.first;
+                rr = next.second;
+                const double beta = rz_next / rz;
+                Kokkos::parallel_for(
+                    "kmps::ppe::cg::direction", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                    KOKKOS_LAMBDA( const int i ) { p( i ) = dinv( i ) * r( i ) + beta * p( i ); } );
+            }
+            else
+            {
+                KokkosSparse::spmv( "N", 1.0, A, p, 0.0, q );
+                const double pAp = KokkosBlas::dot( p, q );
+                if ( !( pAp > 0.0 ) )
+                    break;
+                const double alpha = rz / pAp;
+                KokkosBlas::axpby( alpha, p, 1.0, x );
+                KokkosBlas::axpby( -alpha, q, 1.0, r );
+                KokkosBlas::mult( 0.0, z, 1.0, dinv, r );
+                rz_next = KokkosBlas::dot( r, z );
+                KokkosBlas::axpby( 1.0, z, rz_next / rz, p );
+                rr = KokkosBlas::dot( r, r );
+            }
             rz = rz_next;
             ++info.iterations;
-            info.residual = std::sqrt( KokkosBlas::dot( _r, _r ) ) / bnorm;
+            info.residual = std::sqrt( rr ) / bnorm;
+        }
+        if ( _profile )
+        {
+            space.fence();
+            info.iteration_seconds = timer.seconds();
         }
         info.converged = info.residual <= _tolerance;
         return info;
     }
 
-  private:
-    void resize( const int n )
+    // The bytes one iteration of the fused kernels must move at the least, for a matrix of n rows and nnz
+    // entries: the matrix once (values, column indices, row offsets), p gathered once, and the vectors each
+    // kernel reads and writes (spmv: p, q; update: x, p, r, q, D^-1 and x, r back; direction: r, D^-1, p and p).
+    static double bytesPerIteration( const long n, const long nnz )
     {
-        if ( static_cast<int>( _r.extent( 0 ) ) == n )
+        return 12.0 * nnz + 4.0 * ( n + 1 ) + 8.0 * ( 2 * n ) + 8.0 * ( 7 * n ) + 8.0 * ( 4 * n );
+    }
+
+    std::size_t bytes() const { return 5 * sizeof( double ) * _r.extent( 0 ); }
+
+  private:
+    void reserve( const int n )
+    {
+        if ( static_cast<int>( _r.extent( 0 ) ) >= n )
             return;
-        auto alloc = [n]( const char* label ) {
-            return vector( Kokkos::view_alloc( Kokkos::WithoutInitializing, std::string( label ) ), n );
+        const int capacity = n + n / 8;
+        auto alloc = [capacity]( const char* label ) {
+            return vector( Kokkos::view_alloc( Kokkos::WithoutInitializing, std::string( label ) ), capacity );
         };
         _r = alloc( "kmps::ppe::cg::r" );
         _z = alloc( "kmps::ppe::cg::z" );
         _p = alloc( "kmps::ppe::cg::p" );
-        _Ap = alloc( "kmps::ppe::cg::Ap" );
+        _q = alloc( "kmps::ppe::cg::Ap" );
         _dinv = alloc( "kmps::ppe::cg::inverse_diagonal" );
     }
 
     double _tolerance;
     int _max_iterations;
-    vector _r, _z, _p, _Ap, _dinv;
+    CGKernels _kernels;
+    bool _profile = false;
+    vector _r, _z, _p, _q, _dinv;
 };
 
 } // namespace kmps

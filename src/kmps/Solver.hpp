@@ -23,6 +23,34 @@ struct StepInfo
     SolveInfo cg;
 };
 
+// Wall time per stage [s], summed over the steps taken while profiling was on (each stage fenced).
+struct StageTimes
+{
+    static constexpr int count = 7;
+    enum Stage
+    {
+        Neighbors,  // neighbor search: Verlet checks and list rebuilds
+        Density,    // number density n* and n^{k+1}
+        Assembly,   // PPE: free surface, numbering, matrix and source
+        Solve,      // scaled CG
+        Correction, // pressure gradient and the correction of u and x
+        Prediction, // viscosity, gravity, collisions, CFL
+        Reorder,    // particles renumbered by cell
+    };
+    double seconds[count] = {};
+    long steps = 0;
+    long cg_iterations = 0;
+    double cg_iteration_seconds = 0.0; // inside the CG iterations alone
+    double cg_bytes = 0.0;             // bytes the iterations must move, summed
+    long list_builds = 0;
+    static const char* name( int stage )
+    {
+        static const char* const names[count] = { "neighbor search", "number density", "PPE assembly", "CG",
+                                                  "gradient + correction", "prediction", "reorder" };
+        return names[stage];
+    }
+};
+
 // The run cannot go on: non-finite or runaway values. Nothing of the failed step is written.
 class BlowUp : public std::runtime_error
 {
@@ -42,6 +70,14 @@ class SolverBase
     virtual HostParticles snapshot() const = 0;
     virtual Front front() const = 0;
     virtual std::vector<ProbeReading> probes() const = 0;
+
+    // Benchmarking: with profiling on, every stage is fenced and timed into stageTimes().
+    virtual void setProfiling( bool on ) = 0;
+    virtual StageTimes stageTimes() const = 0;
+    // Bytes the solver holds in its memory space (particles, lists, matrix, CG vectors).
+    virtual std::size_t memoryBytes() const = 0;
+    // STREAM triad a = b + s c on this backend with arrays of `n` doubles: the best bandwidth of `repeat` [B/s].
+    virtual double streamTriad( long n, int repeat ) const = 0;
 };
 
 // The backends compiled into this build, in order of preference ("cuda", "openmp", "serial").

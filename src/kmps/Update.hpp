@@ -1,6 +1,7 @@
 #pragma once
 // Stage 5, velocity and position update: the explicit prediction (viscosity, Eq. 6, and gravity), the optional
-// collision model, and the correction by the pressure gradient (stage 4, Eq. 5). Also the time step.
+// collision model, and the correction by the pressure gradient (stage 4, Eq. 5). Also the time step. Each works on
+// particles [0, rows): the solver keeps the fluid first, so rows is the fluid count (non-fluid rows are skipped).
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Operators.hpp>
@@ -11,13 +12,13 @@ namespace kmps
 
 // The largest fluid speed, for the CFL condition u_max dt / l0 <= C.
 template <class ExecutionSpace, class MemorySpace>
-double maxFluidSpeed( const ExecutionSpace& space, const Particles<MemorySpace>& s )
+double maxFluidSpeed( const ExecutionSpace& space, const Particles<MemorySpace>& s, const int rows )
 {
     const auto u = s.u;
     const auto type = s.type;
     double u2max = 0.0;
     Kokkos::parallel_reduce(
-        "kmps::update::max_speed", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        "kmps::update::max_speed", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i, double& m ) {
             if ( type( i ) != Fluid )
                 return;
@@ -35,16 +36,16 @@ double maxFluidSpeed( const ExecutionSpace& space, const Particles<MemorySpace>&
 template <class ExecutionSpace, class MemorySpace>
 void predict( const ExecutionSpace& space, const Operator& op, const double viscosity, const Vec3& g,
               const double dt, Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
-              const Kokkos::View<double* [3], MemorySpace>& lap_u )
+              const Kokkos::View<double* [3], MemorySpace>& lap_u, const int rows )
 {
     ScopedRegion region( "kmps::update::predict" );
-    laplacian( space, op, s.x, list, s.u, lap_u, s.n );
+    laplacian( space, op, s.x, list, s.u, lap_u, rows );
     const auto x = s.x;
     const auto u = s.u;
     const auto type = s.type;
     const double nu = viscosity, g0 = g[0], g1 = g[1], g2 = g[2];
     Kokkos::parallel_for(
-        "kmps::update::predict", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ), KOKKOS_LAMBDA( const int i ) {
+        "kmps::update::predict", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ), KOKKOS_LAMBDA( const int i ) {
             if ( type( i ) != Fluid )
                 return;
             const double gi[3] = { g0, g1, g2 };
@@ -62,7 +63,7 @@ void predict( const ExecutionSpace& space, const Operator& op, const double visc
 template <class ExecutionSpace, class MemorySpace>
 void collide( const ExecutionSpace& space, const double distance, const double restitution, const double dt,
               Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
-              const Kokkos::View<double* [3], MemorySpace>& du )
+              const Kokkos::View<double* [3], MemorySpace>& du, const int rows )
 {
     ScopedRegion region( "kmps::update::collision" );
     const auto x = s.x;
@@ -72,7 +73,7 @@ void collide( const ExecutionSpace& space, const double distance, const double r
     const auto neighbors = list.neighbors;
     const double d2 = distance * distance, e = restitution;
     Kokkos::parallel_for(
-        "kmps::update::collision", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        "kmps::update::collision", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
             double dv[3] = { 0.0, 0.0, 0.0 };
             if ( type( i ) == Fluid )
@@ -99,7 +100,7 @@ void collide( const ExecutionSpace& space, const double distance, const double r
                 du( i, a ) = dv[a];
         } );
     Kokkos::parallel_for(
-        "kmps::update::collision_apply", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
+        "kmps::update::collision_apply", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
             for ( int a = 0; a < 3; ++a )
             {
@@ -114,11 +115,11 @@ void collide( const ExecutionSpace& space, const double distance, const double r
 template <class ExecutionSpace, class MemorySpace>
 void correct( const ExecutionSpace& space, const Operator& op, const double density, const double dt,
               Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
-              const Kokkos::View<double* [3], MemorySpace>& grad_p )
+              const Kokkos::View<double* [3], MemorySpace>& grad_p, const int rows )
 {
     {
         ScopedRegion region( "kmps::gradient" );
-        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, s.n );
+        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows );
     }
     ScopedRegion region( "kmps::update::correct" );
     const auto x = s.x;
@@ -126,7 +127,7 @@ void correct( const ExecutionSpace& space, const Operator& op, const double dens
     const auto type = s.type;
     const double f = dt / density;
     Kokkos::parallel_for(
-        "kmps::update::correct", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ), KOKKOS_LAMBDA( const int i ) {
+        "kmps::update::correct", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ), KOKKOS_LAMBDA( const int i ) {
             if ( type( i ) != Fluid )
                 return;
             for ( int a = 0; a < 3; ++a )

@@ -28,4 +28,12 @@ double weight( const WeightKind kind, const double r, const double re )
     return 0.0;
 }
 
+// w for a squared distance, cut at re^2 before the square root is taken: the form every kernel uses, so that a
+// neighbor list with a skin (pairs beyond re) gives the same sums as an exact one.
+KOKKOS_INLINE_FUNCTION
+double weightOfSquared( const WeightKind kind, const double r2, const double re )
+{
+    return r2 < re * re ? weight( kind, math::sqrt( r2 ), re ) : 0.0;
+}
+
 } // namespace kmps

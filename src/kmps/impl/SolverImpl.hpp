@@ -18,6 +18,42 @@
 namespace kmps
 {
 
+// Sizes of a View's allocation, for memoryBytes().
+template <class View>
+std::size_t viewBytes( const View& v )
+{
+    return v.span() * sizeof( typename View::value_type );
+}
+
+// The particles in the order the solver keeps them: fluid, then wall, then dummy, each block by cell of `search`
+// (then by id), so that every stage runs over one contiguous range of rows.
+template <class Search>
+HostParticles orderedForSolver( const HostParticles& in, const Search& search )
+{
+    std::vector<int> order( in.size() );
+    std::vector<long> key( in.size() );
+    for ( int i = 0; i < in.size(); ++i )
+    {
+        order[i] = i;
+        key[i] = static_cast<long>( in.type[i] ) * search.numCells() +
+                 search.cellOf( in.x[3 * i], in.x[3 * i + 1], in.x[3 * i + 2] );
+    }
+    std::stable_sort( order.begin(), order.end(), [&]( int a, int b ) { return key[a] < key[b]; } );
+    HostParticles out;
+    out.dim = in.dim;
+    for ( int i : order )
+    {
+        out.x.insert( out.x.end(), in.x.begin() + 3 * i, in.x.begin() + 3 * i + 3 );
+        if ( !in.u.empty() )
+            out.u.insert( out.u.end(), in.u.begin() + 3 * i, in.u.begin() + 3 * i + 3 );
+        if ( !in.p.empty() )
+            out.p.push_back( in.p[i] );
+        out.type.push_back( in.type[i] );
+        out.id.push_back( in.id[i] );
+    }
+    return out;
+}
+
 template <class ExecutionSpace>
 class Solver : public SolverBase
 {
@@ -29,16 +65,28 @@ class Solver : public SolverBase
         : _case( c )
         , _op_velocity( makeOperator( c.weight, c.dim, c.l0, c.velocity_radius ) )
         , _op_pressure( makeOperator( c.weight, c.dim, c.l0, c.pressure_radius ) )
-        , _s( toDevice<memory>( initial ) )
+        , _search_velocity( domainBox( c ), c.dim,
+                            ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0 )
+        , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0 )
+        , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
         , _spare( initial.size() )
-        , _search_velocity( domainBox( c ), c.dim, std::max( c.velocity_radius, c.pressure_radius ) * c.l0 )
-        , _search_pressure( domainBox( c ), c.dim, c.pressure_radius * c.l0 )
+        , _x_ref( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::reference_position" ),
+                  initial.size() )
         , _lap_u( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::velocity_laplacian" ), initial.size() )
         , _grad_p( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::pressure_gradient" ), initial.size() )
         , _du( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::collision_velocity" ), initial.size() )
         , _n_star( "kmps::number_density_predicted", initial.size() )
-        , _cg( c.cg_tolerance, c.cg_max_iterations )
+        , _p_unknowns( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::solution" ), initial.size() )
+        , _cg( c.cg_tolerance, c.cg_max_iterations, c.cg_kernels )
     {
+        for ( int t : initial.type )
+        {
+            _fluid += t == Fluid;
+            _walls += t == Wall;
+        }
+        const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
+        _search_velocity.setBlocks( blocks );
+        _search_pressure.setBlocks( blocks );
         // A speed no dam break reaches: ten times the free-fall speed from the tank's height.
         double g = 0.0;
         for ( int d = 0; d < 3; ++d )
@@ -69,9 +117,10 @@ class Solver : public SolverBase
             _probe_ids.push_back( best );
         }
         ExecutionSpace space;
+        rebuildNeighborLists( space );
         densityAtCurrentPositions( space );
         Kokkos::deep_copy( space, _s.density_prev, _s.density );
-        _u_max = maxFluidSpeed( space, _s );
+        _u_max = maxFluidSpeed( space, _s, _fluid );
     }
 
     StepInfo step() override
@@ -79,52 +128,68 @@ class Solver : public SolverBase
         ExecutionSpace space;
         const Case& c = _case;
         const int n = _s.n;
+        const int fluid = _fluid, pressure_rows = _fluid + _walls;
 
         // Delta t from the CFL condition u_max dt / l0 <= C, capped by dt_max and the viscous limit.
         double dt = std::min( c.dt_max, c.diffusion_number * c.l0 * c.l0 / c.viscosity );
         if ( _u_max > 0.0 )
             dt = std::min( dt, c.courant * c.l0 / _u_max );
 
-        // Stages 1-2 at the current positions x^k (the velocity-radius neighbor list, n^k) were done at the end
-        // of the last step, or by the constructor.
+        // Stages 1-2 at the current positions x^k (the neighbor lists, n^k) were done at the end of the last step,
+        // or by the constructor.
 
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
-        predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u );
-        if ( c.collision )
-            collide( space, c.collision_distance * c.l0, c.restitution, dt, _s, _list_velocity, _du );
+        timed( space, StageTimes::Prediction, [&] {
+            predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluid );
+            if ( c.collision )
+                collide( space, c.collision_distance * c.l0, c.restitution, dt, _s, _list_velocity, _du, fluid );
+        } );
 
         // 1-2 again at the predicted positions, for the pressure radius: n*.
-        _search_pressure.build( space, _s.x, n, _list_pressure );
-        numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, n );
+        timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        timed( space, StageTimes::Density, [&] {
+            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, pressure_rows );
+        } );
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
         //    warm-started from the last pressure.
         const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility };
-        const auto system = assemblePressure( space, _op_pressure, par, dt, _s.x, _s.type, _list_pressure, _n_star,
-                                              _s.density, _s.density_prev, n );
         const auto p = _s.p;
-        const auto unknown = system.unknown;
-        int unknowns = 0;
-        Kokkos::parallel_reduce(
-            "kmps::ppe::warm_start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-            KOKKOS_LAMBDA( const int i, int& count ) {
-                if ( unknown( i ) )
-                    ++count;
-                else
-                    p( i ) = 0.0;
-            },
-            Kokkos::Sum<int>( unknowns ) );
-        const SolveInfo info = _cg.solve( system.A, system.b, p );
-        if ( c.clamp_negative_pressure )
+        const auto x_unknown = _p_unknowns;
+        timed( space, StageTimes::Assembly, [&] {
+            const auto& system = _ppe.assemble( space, _op_pressure, par, dt, _s.x, _s.type, _list_pressure, _n_star,
+                                                _s.density, _s.density_prev, n );
+            const auto particle_of = system.particle_of;
             Kokkos::parallel_for(
-                "kmps::ppe::clamp", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-                KOKKOS_LAMBDA( const int i ) {
-                    if ( p( i ) < 0.0 )
-                        p( i ) = 0.0;
-                } );
+                "kmps::ppe::warm_start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, system.unknowns ),
+                KOKKOS_LAMBDA( const int r ) { x_unknown( r ) = p( particle_of( r ) ); } );
+        } );
+        const auto& system = _ppe.system();
+        const int unknowns = system.unknowns;
+        SolveInfo info;
+        timed( space, StageTimes::Solve, [&] {
+            info = _cg.solve( system.A, system.b, Kokkos::subview( x_unknown, Kokkos::make_pair( 0, unknowns ) ) );
+        } );
+        if ( _profile )
+        {
+            _times.cg_iterations += info.iterations;
+            _times.cg_iteration_seconds += info.iteration_seconds;
+            _times.cg_bytes += info.iterations * ScaledCG<ExecutionSpace, memory>::bytesPerIteration(
+                                                     unknowns, system.A.nnz() );
+        }
 
         // 4-5b. Pressure gradient (Eq. 5) and the correction of velocity and position.
-        correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p );
+        timed( space, StageTimes::Correction, [&] {
+            const auto row_of = system.row_of;
+            const bool clamp = c.clamp_negative_pressure;
+            Kokkos::parallel_for(
+                "kmps::ppe::scatter", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
+                    const int r = row_of( i );
+                    const double pi = r >= 0 ? x_unknown( r ) : 0.0;
+                    p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
+                } );
+            correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid );
+        } );
 
         _time += dt;
         ++_step;
@@ -132,9 +197,15 @@ class Solver : public SolverBase
         // 1-2 at the new positions x^{k+1}, for the next step and for the writers: n^{k+1}; n^k becomes n^{k-1}.
         std::swap( _s.density, _s.density_prev );
         if ( c.reorder_interval > 0 && _step % c.reorder_interval == 0 )
-            reorder( space );
-        densityAtCurrentPositions( space );
-        _u_max = maxFluidSpeed( space, _s );
+            timed( space, StageTimes::Reorder, [&] {
+                reorder( space );
+                _lists_valid = false;
+            } );
+        timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        timed( space, StageTimes::Density, [&] { densityAtCurrentPositions( space ); } );
+        timed( space, StageTimes::Prediction, [&] { _u_max = maxFluidSpeed( space, _s, fluid ); } );
+        if ( _profile )
+            ++_times.steps;
 
         StepInfo s;
         s.step = _step;
@@ -173,27 +244,90 @@ class Solver : public SolverBase
         return r;
     }
 
-    // Stages 1 and 2 at the current positions: the velocity-radius neighbor list (used by the prediction of the
-    // next step) and from it n^k at the pressure radius.
-    void densityAtCurrentPositions( const ExecutionSpace& space )
+    void setProfiling( const bool on ) override
     {
-        _search_velocity.build( space, _s.x, _s.n, _list_velocity );
-        numberDensity( space, _op_pressure, _s.x, _list_velocity, _s.density, _s.n );
+        _profile = on;
+        _cg.setProfiling( on );
+        _times = StageTimes();
+    }
+    StageTimes stageTimes() const override { return _times; }
+
+    std::size_t memoryBytes() const override
+    {
+        std::size_t b = 0;
+        for ( const auto* s : { &_s, &_spare } )
+            b += viewBytes( s->x ) + viewBytes( s->u ) + viewBytes( s->p ) + viewBytes( s->density ) +
+                 viewBytes( s->density_prev ) + viewBytes( s->type ) + viewBytes( s->id );
+        for ( const auto* l : { &_list_velocity, &_list_pressure } )
+            b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
+        b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
+             viewBytes( _n_star ) + viewBytes( _p_unknowns );
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes();
+        return b;
     }
 
-    // Renumbers the particles in cell order, for memory locality; ids go with them. (Public because nvcc refuses
-    // device lambdas in private member functions.)
+    double streamTriad( const long n, const int repeat ) const override
+    {
+        ExecutionSpace space;
+        Kokkos::View<double*, memory> a( "kmps::bench::stream_a", n ), b( "kmps::bench::stream_b", n ),
+            c( "kmps::bench::stream_c", n );
+        Kokkos::deep_copy( b, 1.0 );
+        Kokkos::deep_copy( c, 2.0 );
+        double best = 0.0;
+        for ( int k = 0; k < repeat; ++k )
+        {
+            space.fence();
+            Kokkos::Timer timer;
+            const double scalar = 3.0;
+            Kokkos::parallel_for(
+                "kmps::bench::stream_triad", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const long i ) { a( i ) = b( i ) + scalar * c( i ); } );
+            space.fence();
+            best = std::max( best, 3.0 * sizeof( double ) * n / timer.seconds() );
+        }
+        return best;
+    }
+
+    // n^k at the current positions, at the pressure radius, for the rows that carry a pressure. (The members
+    // below are public because nvcc refuses device lambdas in private member functions.)
+    void densityAtCurrentPositions( const ExecutionSpace& space )
+    {
+        numberDensity( space, _op_pressure, _s.x, _list_pressure, _s.density, _fluid + _walls );
+    }
+
+    // Stage 1: both lists (velocity radius for the fluid rows, pressure radius for the fluid and wall rows) are
+    // Verlet lists with a skin; they are rebuilt when some fluid particle has moved half the skin since.
+    void updateNeighborLists( const ExecutionSpace& space )
+    {
+        if ( _lists_valid && verletListValid( maxDisplacement( space, _s.x, _x_ref, _fluid ), _case.neighbor_skin * _case.l0 ) )
+            return;
+        rebuildNeighborLists( space );
+    }
+
+    void rebuildNeighborLists( const ExecutionSpace& space )
+    {
+        _search_velocity.build( space, _s.x, _s.n, _fluid, _list_velocity );
+        _search_pressure.build( space, _s.x, _s.n, _fluid + _walls, _list_pressure );
+        Kokkos::deep_copy( space, _x_ref, _s.x );
+        _lists_valid = true;
+        if ( _profile )
+            ++_times.list_builds;
+    }
+
+    // Renumbers the fluid particles in cell order, for memory locality; ids go with them. Wall and dummy
+    // particles never move and keep the order the constructor gave them.
     void reorder( const ExecutionSpace& space )
     {
         ScopedRegion region( "kmps::reorder" );
-        _search_velocity.buildCells( space, _s.x, _s.n );
+        _search_velocity.buildCells( space, _s.x, _fluid );
         const auto order = _search_velocity.cellParticles();
         const auto from = _s;
         const auto to = _spare;
+        const int fluid = _fluid;
         Kokkos::parallel_for(
             "kmps::reorder::permute", Kokkos::RangePolicy<ExecutionSpace>( space, 0, _s.n ),
             KOKKOS_LAMBDA( const int i ) {
-                const int j = order( i );
+                const int j = i < fluid ? order( i ) : i;
                 for ( int a = 0; a < 3; ++a )
                 {
                     to.x( i, a ) = from.x( j, a );
@@ -208,20 +342,42 @@ class Solver : public SolverBase
         std::swap( _s, _spare );
     }
 
+    // Runs f as one stage: fenced and timed when profiling.
+    template <class F>
+    void timed( const ExecutionSpace& space, const int stage, F&& f )
+    {
+        if ( !_profile )
+        {
+            f();
+            return;
+        }
+        space.fence();
+        Kokkos::Timer timer;
+        f();
+        space.fence();
+        _times.seconds[stage] += timer.seconds();
+    }
+
   private:
     Case _case;
     Operator _op_velocity, _op_pressure;
-    Particles<memory> _s, _spare;
     NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure;
+    Particles<memory> _s, _spare;
+    int _fluid = 0, _walls = 0;
     NeighborList<memory> _list_velocity, _list_pressure;
+    vector_view _x_ref;
+    bool _lists_valid = false;
     vector_view _lap_u, _grad_p, _du;
-    Kokkos::View<double*, memory> _n_star;
+    Kokkos::View<double*, memory> _n_star, _p_unknowns;
+    PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
     std::vector<std::int64_t> _probe_ids;
     double _time = 0.0;
     double _u_max = 0.0;
     double _u_limit = 0.0;
     long _step = 0;
+    bool _profile = false;
+    StageTimes _times;
 };
 
 } // namespace kmps
