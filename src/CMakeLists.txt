@@ -10,6 +10,7 @@ if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
 endif()
 
 add_library(kmps
+  kmps/Bench.cpp
   kmps/Compare.cpp
   kmps/Geometry.cpp
   kmps/Output.cpp

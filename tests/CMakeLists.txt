@@ -59,3 +59,8 @@ if(Kokkos_ENABLE_OPENMP)
   add_test(NAME cross_backend_front COMMAND ${cross} ${validation_out}/cross_front front serial 1 openmp 2 0.01 0.3)
   set_tests_properties(cross_backend_10_steps cross_backend_front PROPERTIES LABELS validation PROCESSORS 2)
 endif()
+
+# `kmps bench` and `kmps run --steps` as a smoke test only: no timing is checked.
+add_test(NAME bench_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/bench_smoke.sh $<TARGET_FILE:kmps_cli>
+                                  ${PROJECT_SOURCE_DIR}/cases ${validation_out}/bench_smoke)
+set_tests_properties(bench_smoke PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;OMP_PROC_BIND=false;PATH=/usr/bin:$ENV{PATH}")

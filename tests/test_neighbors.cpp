@@ -3,6 +3,8 @@
 
 #include "Harness.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -97,4 +99,83 @@ TYPED_TEST( Neighbors, CellListHoldsEveryParticleOnceInIndexOrder )
     EXPECT_EQ( offsets( search.numCells() ), n );
     for ( int i = 0; i < n; ++i )
         EXPECT_EQ( seen[i], 1 );
+}
+
+// A Verlet list: built at x_ref with radius R + skin, for the first `rows` particles, in three index blocks (the
+// solver's fluid, wall, dummy). After every particle has moved by less than half the skin, each row still holds
+// every neighbor within R, sorted, and maxDisplacement says so.
+TYPED_TEST( Neighbors, VerletListHoldsEveryPairWhileMovesAreBelowHalfTheSkin )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 99 );
+    for ( int dim : { 2, 3 } )
+    {
+        const int n = dim == 2 ? 3000 : 4000;
+        const double R = 0.04, skin = 0.01;
+        const int rows = n / 2;
+        Box box;
+        for ( int d = 0; d < dim; ++d )
+            box.hi[d] = dim == 2 ? 0.5 : 0.25;
+        std::uniform_real_distribution<double> u( 0.0, 1.0 );
+        HostParticles h;
+        for ( int i = 0; i < n; ++i )
+        {
+            for ( int d = 0; d < 3; ++d )
+                h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
+            h.type.push_back( Fluid );
+            h.id.push_back( i );
+        }
+        auto s = toDevice<mem>( h );
+        Kokkos::View<double* [3], mem> x_ref( "x_ref", n );
+        Kokkos::deep_copy( x_ref, s.x );
+        NeighborSearch<exec, mem> search( box, dim, R + skin );
+        search.setBlocks( { n / 3, 2 * n / 3, n } );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, n, rows, list );
+        EXPECT_EQ( list.rows, rows );
+
+        // Move every particle (the rows and the others) by up to 0.49 skin in a random direction.
+        std::normal_distribution<double> g( 0.0, 1.0 );
+        double largest = 0.0;
+        for ( int i = 0; i < n; ++i )
+        {
+            double v[3] = { g( rng ), g( rng ), dim == 3 ? g( rng ) : 0.0 };
+            const double len = std::sqrt( v[0] * v[0] + v[1] * v[1] + v[2] * v[2] );
+            const double step = 0.49 * skin * u( rng );
+            for ( int d = 0; d < dim; ++d )
+                h.x[3 * i + d] += step * v[d] / len;
+            largest = std::max( largest, step );
+        }
+        auto moved = toDevice<mem>( h );
+        const double measured = maxDisplacement( exec(), moved.x, x_ref, n );
+        EXPECT_NEAR( measured, largest, 1.0e-12 );
+        EXPECT_TRUE( verletListValid( measured, skin ) );
+        EXPECT_FALSE( verletListValid( 0.51 * skin, skin ) );
+        EXPECT_FALSE( verletListValid( 1.0e-9, 0.0 ) ) << "skin 0: any move invalidates";
+        EXPECT_TRUE( verletListValid( 0.0, 0.0 ) );
+
+        const auto offsets = test::toHostView( list.offsets );
+        const auto neighbors = test::toHostView( list.neighbors );
+        long total = 0;
+        for ( int i = 0; i < rows; ++i )
+        {
+            const std::vector<int> row( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+            ASSERT_TRUE( std::is_sorted( row.begin(), row.end() ) ) << "row " << i;
+            for ( int j = 0; j < n; ++j )
+            {
+                if ( j == i )
+                    continue;
+                const double dx = h.x[3 * j] - h.x[3 * i], dy = h.x[3 * j + 1] - h.x[3 * i + 1],
+                             dz = h.x[3 * j + 2] - h.x[3 * i + 2];
+                if ( dx * dx + dy * dy + dz * dz < R * R )
+                {
+                    ASSERT_TRUE( std::binary_search( row.begin(), row.end(), j ) )
+                        << dim << "D: pair " << i << "-" << j << " lost after the move";
+                    ++total;
+                }
+            }
+        }
+        EXPECT_GT( total, 10L * rows ) << "the test must exercise real neighborhoods";
+    }
 }

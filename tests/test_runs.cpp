@@ -92,6 +92,36 @@ TYPED_TEST( Runs, DamBreak2DTo0p3s )
     EXPECT_LT( ( z + 0.5 * c.l0 ) / a, 4.0 );
 }
 
+// The neighbor lists' skin changes nothing but speed: a list with a skin holds every pair within each radius at
+// every use (else a sum would miss a term), and its extra pairs weigh exactly zero. Skin 0 rebuilds the lists at
+// every use. Late in the run (t > 0.35 s) the front is fast and the skin lists are reused several steps.
+TYPED_TEST( Runs, NeighborSkinGivesTheSameBits )
+{
+    HostParticles result[2];
+    long steps[2] = { 0, 0 };
+    const char* skins[2] = { "method.neighbor_skin=0.0", "method.neighbor_skin=0.8" };
+    for ( int r = 0; r < 2; ++r )
+    {
+        const Case c = caseFile( "dam_break_2d.toml", { skins[r] } );
+        auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
+        solver->setProfiling( true );
+        while ( solver->time() < 0.4 )
+            solver->step();
+        steps[r] = solver->stageTimes().steps;
+        const long builds = solver->stageTimes().list_builds;
+        if ( r == 0 )
+            EXPECT_GE( builds, 2 * steps[r] ) << "skin 0: a rebuild at each of the two uses per step";
+        else
+            EXPECT_LT( builds, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
+        result[r] = solver->snapshot();
+    }
+    EXPECT_EQ( steps[0], steps[1] );
+    EXPECT_EQ( result[0].x, result[1].x );
+    EXPECT_EQ( result[0].u, result[1].u );
+    EXPECT_EQ( result[0].p, result[1].p );
+    EXPECT_EQ( result[0].density, result[1].density );
+}
+
 // Same backend, same thread count: the same bits, run to run.
 TYPED_TEST( Runs, BitIdenticalRunToRun )
 {

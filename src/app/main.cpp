@@ -1,5 +1,6 @@
 // kmps: the command line. Everything is checked (arguments, case, output directory) before Kokkos starts and
 // before anything is written.
+#include <kmps/Bench.hpp>
 #include <kmps/Case.hpp>
 #include <kmps/Compare.hpp>
 #include <kmps/KokkosCompat.hpp>
@@ -22,6 +23,8 @@ const char* const usage = R"(kmps - free-surface incompressible flow by MPS (Kak
 
 usage:
   kmps run CASE.toml [--output-dir DIR] [--set KEY=VALUE ...] [--backend serial|openmp|cuda] [--overwrite]
+                     [--steps N]
+  kmps bench CASE.toml [--steps N] [--warmup M] [--repeat R] [--json FILE] [--set KEY=VALUE ...] [--backend ...]
   kmps compare RUN_A RUN_B [--tolerance TOL]
   kmps --help | --version
 
@@ -32,6 +35,13 @@ run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5,
                                --set time.end='"0.3 s"'  (VALUE is TOML; a bare word is taken as a string)
             --backend NAME     default: the first enabled of cuda, openmp, serial
             --overwrite        replace an earlier run in DIR (refused otherwise)
+            --steps N          stop after N steps (or at time.end, whichever comes first); the last step is
+                               written as a frame
+bench     runs a case with no output files, every stage fenced and timed, and prints ms per step by stage
+          (neighbor search, number density, PPE assembly, CG, gradient + correction, prediction, reorder), CG
+          iterations, particle-steps/s, wall seconds per simulated second, the CG's bandwidth next to a STREAM
+          triad measured in the same run, and memory. Each repeat starts from t = 0; figures are medians.
+            --steps N (20)  --warmup M (5)  --repeat R (3)  --json FILE (the figures as JSON)
 compare   matches the particles of two runs (directories: their last frames; or two frame files) by id and
           prints max and L2 differences of position, velocity and pressure; exit code 1 when the largest
           relative difference exceeds --tolerance (default 1e-10).
@@ -119,11 +129,24 @@ int main( int argc, char* argv[] )
         }
     }
 
-    if ( args[0] != "run" )
-        return fail( "unknown command '" + args[0] + "' (use run or compare; see kmps --help)" );
+    if ( args[0] != "run" && args[0] != "bench" )
+        return fail( "unknown command '" + args[0] + "' (use run, bench or compare; see kmps --help)" );
+    const bool bench = args[0] == "bench";
 
     kmps::RunOptions options;
+    kmps::BenchOptions bench_options;
+    int steps = 0;
     std::vector<std::string> overrides;
+    // A positive count for --steps, --warmup, --repeat (--warmup may be 0).
+    auto count = [&]( const std::string& flag, const std::string& text, const int least, int& out ) -> bool {
+        char* end = nullptr;
+        const long v = std::strtol( text.c_str(), &end, 10 );
+        if ( text.empty() || *end != '\0' || v < least || v > 100000000 )
+            return false;
+        out = static_cast<int>( v );
+        (void)flag;
+        return true;
+    };
     for ( std::size_t i = 1; i < args.size(); ++i )
     {
         const std::string& a = args[i];
@@ -133,7 +156,9 @@ int main( int argc, char* argv[] )
             (void)flag;
             return &args[++i];
         };
-        if ( a == "--output-dir" || a == "--set" || a == "--backend" )
+        const bool run_flag = !bench && ( a == "--output-dir" );
+        const bool bench_flag = bench && ( a == "--warmup" || a == "--repeat" || a == "--json" );
+        if ( run_flag || bench_flag || a == "--set" || a == "--backend" || a == "--steps" )
         {
             const std::string* v = value( a.c_str() );
             if ( !v )
@@ -142,20 +167,28 @@ int main( int argc, char* argv[] )
                 options.output_dir = *v;
             else if ( a == "--set" )
                 overrides.push_back( *v );
-            else
+            else if ( a == "--backend" )
                 options.backend = *v;
+            else if ( a == "--json" )
+                bench_options.json = *v;
+            else if ( a == "--steps" && !count( a, *v, 1, steps ) )
+                return fail( "--steps: '" + *v + "' is not a positive integer" );
+            else if ( a == "--warmup" && !count( a, *v, 0, bench_options.warmup ) )
+                return fail( "--warmup: '" + *v + "' is not a non-negative integer" );
+            else if ( a == "--repeat" && !count( a, *v, 1, bench_options.repeat ) )
+                return fail( "--repeat: '" + *v + "' is not a positive integer" );
         }
-        else if ( a == "--overwrite" )
+        else if ( !bench && a == "--overwrite" )
             options.overwrite = true;
         else if ( a.rfind( "--", 0 ) == 0 )
             return fail( "unknown option '" + a + "' (see kmps --help)" );
         else if ( options.case_path.empty() )
             options.case_path = a;
         else
-            return fail( "run takes one case file; '" + a + "' is a second" );
+            return fail( args[0] + " takes one case file; '" + a + "' is a second" );
     }
     if ( options.case_path.empty() )
-        return fail( "run needs a case file (see kmps --help)" );
+        return fail( args[0] + " needs a case file (see kmps --help)" );
     if ( !std::filesystem::is_regular_file( options.case_path ) )
         return fail( "case file '" + options.case_path + "' not found" );
 
@@ -168,10 +201,17 @@ int main( int argc, char* argv[] )
     {
         return fail( e.what() );
     }
-    if ( options.output_dir.empty() )
-        options.output_dir = "output/" + std::filesystem::path( options.case_path ).stem().string();
-    if ( const auto why = kmps::checkOutputDir( options.output_dir, options.overwrite ); !why.empty() )
-        return fail( why );
+    if ( steps > 0 && !bench )
+        c.max_steps = steps;
+    if ( steps > 0 && bench )
+        bench_options.steps = steps;
+    if ( !bench )
+    {
+        if ( options.output_dir.empty() )
+            options.output_dir = "output/" + std::filesystem::path( options.case_path ).stem().string();
+        if ( const auto why = kmps::checkOutputDir( options.output_dir, options.overwrite ); !why.empty() )
+            return fail( why );
+    }
     const auto enabled = kmps::enabledBackends();
     if ( options.backend.empty() )
         options.backend = enabled.front();
@@ -196,7 +236,13 @@ int main( int argc, char* argv[] )
     try
     {
         banner( options.backend );
-        code = kmps::runCase( c, options );
+        if ( bench )
+        {
+            bench_options.backend = options.backend;
+            code = kmps::benchCase( c, bench_options );
+        }
+        else
+            code = kmps::runCase( c, options );
     }
     catch ( const std::exception& e )
     {

@@ -68,7 +68,8 @@ class Solver : public SolverBase
         , _search_velocity( domainBox( c ), c.dim,
                             ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0 )
         , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0 )
-        , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
+        , _cells_order( domainBox( c ), c.dim, std::max( c.velocity_radius, c.pressure_radius ) * c.l0 )
+        , _s( toDevice<memory>( orderedForSolver( initial, _cells_order ) ) )
         , _spare( initial.size() )
         , _x_ref( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::reference_position" ),
                   initial.size() )
@@ -87,6 +88,7 @@ class Solver : public SolverBase
         const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
         _search_velocity.setBlocks( blocks );
         _search_pressure.setBlocks( blocks );
+        _cells_order.setBlocks( blocks );
         // A speed no dam break reaches: ten times the free-fall speed from the tank's height.
         double g = 0.0;
         for ( int d = 0; d < 3; ++d )
@@ -262,7 +264,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
              viewBytes( _n_star ) + viewBytes( _p_unknowns );
-        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes();
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _cells_order.bytes() + _ppe.bytes() + _cg.bytes();
         return b;
     }
 
@@ -315,12 +317,13 @@ class Solver : public SolverBase
     }
 
     // Renumbers the fluid particles in cell order, for memory locality; ids go with them. Wall and dummy
-    // particles never move and keep the order the constructor gave them.
+    // particles never move and keep the order the constructor gave them. The cells are those of the largest
+    // radius without the skin, so that the order (and with it every sum) does not depend on the skin.
     void reorder( const ExecutionSpace& space )
     {
         ScopedRegion region( "kmps::reorder" );
-        _search_velocity.buildCells( space, _s.x, _fluid );
-        const auto order = _search_velocity.cellParticles();
+        _cells_order.buildCells( space, _s.x, _fluid );
+        const auto order = _cells_order.cellParticles();
         const auto from = _s;
         const auto to = _spare;
         const int fluid = _fluid;
@@ -361,7 +364,7 @@ class Solver : public SolverBase
   private:
     Case _case;
     Operator _op_velocity, _op_pressure;
-    NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure;
+    NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure, _cells_order;
     Particles<memory> _s, _spare;
     int _fluid = 0, _walls = 0;
     NeighborList<memory> _list_velocity, _list_pressure;

@@ -1,0 +1,23 @@
+#pragma once
+// `kmps bench`: a case run through the solver's own step with every stage fenced and timed, no output files.
+#include <kmps/Case.hpp>
+
+#include <string>
+
+namespace kmps
+{
+
+struct BenchOptions
+{
+    std::string backend;
+    int steps = 20;  // timed steps per repeat
+    int warmup = 5;  // untimed steps before them
+    int repeat = 3;  // each repeat starts again from the initial particles; figures are medians over repeats
+    std::string json; // also write the figures here ("" : no)
+};
+
+// Prints the stage profile, throughput, CG bandwidth against a STREAM triad measured in the same run, and memory.
+// Returns the process exit code (0, or 3 after a blow-up).
+int benchCase( const Case& c, const BenchOptions& options );
+
+} // namespace kmps

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Smoke test of `kmps bench` (no timing is checked): 2 steps of the 2D dam break; the JSON must hold every figure,
+# with a positive value where there must be one, and `kmps run --steps 3` must stop after 3 steps with the last
+# step written as a frame.
+set -euo pipefail
+kmps=$1
+cases=$2
+out=$3
+rm -rf "$out"
+mkdir -p "$out"
+"$kmps" bench "$cases/dam_break_2d.toml" --steps 2 --warmup 1 --repeat 1 --json "$out/bench.json" >"$out/bench.txt"
+grep -q "particle-steps/s" "$out/bench.txt"
+python3 - "$out/bench.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+stages = d["stage_seconds_per_step"]
+assert set(stages) == {"neighbor search", "number density", "PPE assembly", "CG", "gradient + correction",
+                       "prediction", "reorder"}, stages
+for key in ("seconds_per_step", "particle_steps_per_second", "wall_seconds_per_simulated_second",
+            "cg_iterations_per_step", "cg_bandwidth_bytes_per_second", "stream_triad_bytes_per_second",
+            "peak_host_bytes", "solver_bytes", "bytes_per_particle"):
+    assert d[key] > 0, (key, d[key])
+assert d["steps"] == 2 and d["particles"] > d["fluid"] == 1458, d
+print("bench json ok:", d["particle_steps_per_second"], "particle-steps/s")
+PY
+"$kmps" run "$cases/dam_break_2d.toml" --steps 3 --output-dir "$out/run" >"$out/run.txt"
+last=$(tail -n 1 "$out/run/steps.csv" | cut -d, -f1)
+[ "$last" = 3 ] || { echo "run --steps 3 stopped at step $last" >&2; exit 1; }
+ls "$out/run/frames" | grep -q frame_00001.h5 || { echo "the last step was not written as a frame" >&2; exit 1; }
+"$kmps" bench "$cases/dam_break_2d.toml" --steps 0 2>/dev/null && { echo "--steps 0 accepted" >&2; exit 1; }
+echo "bench smoke ok"
