@@ -1,4 +1,5 @@
-// Stage 1: the cell-list neighbor search equals an O(N^2) brute force, rows sorted.
+// Stage 1: the cell-list neighbor search equals an O(N^2) brute force, and stays complete while particles move
+// less than half the skin.
 #include <kmps/NeighborList.hpp>
 
 #include "Harness.hpp"
@@ -57,7 +58,8 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
                     if ( dx * dx + dy * dy + dz * dz < radius * radius )
                         expected.push_back( j );
                 }
-                const std::vector<int> got( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+                std::vector<int> got( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+                std::sort( got.begin(), got.end() );
                 ASSERT_EQ( got, expected ) << dim << "D radius " << radius << " particle " << i;
                 total += static_cast<long>( expected.size() );
             }
@@ -103,7 +105,7 @@ TYPED_TEST( Neighbors, CellListHoldsEveryParticleOnceInIndexOrder )
 
 // A Verlet list: built at x_ref with radius R + skin, for the first `rows` particles, in three index blocks (the
 // solver's fluid, wall, dummy). After every particle has moved by less than half the skin, each row still holds
-// every neighbor within R, sorted, and maxDisplacement says so.
+// every neighbor within R (once), and maxDisplacement says so.
 TYPED_TEST( Neighbors, VerletListHoldsEveryPairWhileMovesAreBelowHalfTheSkin )
 {
     using exec = TypeParam;
@@ -160,8 +162,9 @@ TYPED_TEST( Neighbors, VerletListHoldsEveryPairWhileMovesAreBelowHalfTheSkin )
         long total = 0;
         for ( int i = 0; i < rows; ++i )
         {
-            const std::vector<int> row( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
-            ASSERT_TRUE( std::is_sorted( row.begin(), row.end() ) ) << "row " << i;
+            std::vector<int> row( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+            std::sort( row.begin(), row.end() );
+            ASSERT_TRUE( std::adjacent_find( row.begin(), row.end() ) == row.end() ) << "row " << i << ": a pair twice";
             for ( int j = 0; j < n; ++j )
             {
                 if ( j == i )

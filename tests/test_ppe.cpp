@@ -10,6 +10,7 @@
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
 #include <random>
 
 using namespace kmps;
@@ -111,15 +112,18 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         const auto b = test::toHostView( system.b );
         std::vector<Eigen::Triplet<double>> triplets;
         for ( int i = 0; i < m; ++i )
+        {
+            ASSERT_EQ( entries( row_map( i ) ), i ) << "the diagonal first, row " << i;
+            std::vector<int> columns;
             for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
             {
                 triplets.emplace_back( i, entries( k ), values( k ) );
+                columns.push_back( entries( k ) );
                 EXPECT_NE( values( k ), 0.0 ) << "no stored zeros, row " << i;
-                if ( k > row_map( i ) )
-                {
-                    ASSERT_LT( entries( k - 1 ), entries( k ) ) << "row " << i << " sorted";
-                }
             }
+            std::sort( columns.begin(), columns.end() );
+            ASSERT_TRUE( std::adjacent_find( columns.begin(), columns.end() ) == columns.end() ) << "row " << i;
+        }
         Eigen::SparseMatrix<double> A( m, m );
         A.setFromTriplets( triplets.begin(), triplets.end() );
         const Eigen::SparseMatrix<double> At = A.transpose();

@@ -64,7 +64,7 @@ struct Case
     double collision_distance = 0.5; // in l0
     double restitution = 0.2;
     int reorder_interval = 10; // steps between reorderings of the particles by cell
-    double neighbor_skin = 0.5; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
+    double neighbor_skin = 0.25; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
                                 // when a particle has moved half of it (0: rebuilt at every use)
 
     // [solver]

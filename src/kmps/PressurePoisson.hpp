@@ -57,8 +57,8 @@ struct PressureSystem
 
 // Assembles the PPE at the predicted positions x* with their neighbor list (pressure radius, possibly with a
 // skin). Only the pressure unknowns get a row (compact numbering, in particle order); each row holds the diagonal
-// and the unknown neighbors within re in increasing order, so that its structure is the neighbor list's less the
-// particles whose pressure is zero. The arrays keep their capacity from step to step.
+// first, then the unknown neighbors within re in the neighbor list's order, so that its structure is the neighbor
+// list's less the particles whose pressure is zero. The arrays keep their capacity from step to step.
 template <class ExecutionSpace, class MemorySpace>
 class PressureAssembly
 {
@@ -147,9 +147,9 @@ class PressureAssembly
             "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
             KOKKOS_LAMBDA( const int r ) {
                 const int i = particle_of( r );
-                int e = row_map( r );
+                const int diag_slot = row_map( r );
+                int e = diag_slot + 1;
                 double diag = 0.0;
-                int diag_slot = -1;
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
@@ -164,14 +164,10 @@ class PressureAssembly
                     const int column = row_of( j );
                     if ( column < 0 )
                         continue; // a surface neighbor: p_j = 0
-                    if ( diag_slot < 0 && j > i )
-                        diag_slot = e++;
                     entries( e ) = column;
                     values( e ) = -w;
                     ++e;
                 }
-                if ( diag_slot < 0 )
-                    diag_slot = e;
                 entries( diag_slot ) = r;
                 values( diag_slot ) = diag + diag_shift;
                 b( r ) = source == SourceKind::Standard

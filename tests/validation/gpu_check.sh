@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # On a GPU host: build kmps for CUDA next to the OpenMP build, then
 #   1. the 2D dam break on CUDA and on OpenMP, compared particle by particle after 10 steps and at t = 0.3 s;
-#   2. the GPU-vs-CPU speed-up on the 3D dam breaks (89,168 and 200,000 particles), 100 steps each.
+#   2. the GPU-vs-CPU speed-up on the 3D dam breaks (89,168 and 200,000 particles) by `kmps bench` (20 steps after
+#      5, median of 3): CUDA, OpenMP on 1 thread and on all threads, as the paper's Fig. 8a; the stage profiles
+#      and JSON files stay in OUTDIR.
 # usage: tests/validation/gpu_check.sh [KOKKOS_ARCH] [OUTDIR]      (KOKKOS_ARCH e.g. HOPPER90, AMPERE80)
 # Needs nvcc and what cmake/bootstrap.sh installs; Kokkos 3.4.1 is built from the cached trilinos tarball
 # (cmake/build-kokkos.sh), or set Kokkos_CUDA_ROOT / Kokkos_ROOT to installs of your own.
@@ -35,8 +37,8 @@ run() { # binary backend dir args...
 }
 
 echo "== cross-backend: CUDA vs OpenMP ($threads threads), 2D dam break"
-run "$cpu" openmp "$out/openmp_10" cases/dam_break_2d.toml --set time.max_steps=10
-run "$gpu" cuda "$out/cuda_10" cases/dam_break_2d.toml --set time.max_steps=10
+run "$cpu" openmp "$out/openmp_10" cases/dam_break_2d.toml --steps 10
+run "$gpu" cuda "$out/cuda_10" cases/dam_break_2d.toml --steps 10
 "$cpu" compare "$out/openmp_10" "$out/cuda_10" --tolerance 1e-8 || echo "CUDA and OpenMP differ above 1e-8"
 run "$cpu" openmp "$out/openmp_03" cases/dam_break_2d.toml --set 'time.end="0.3 s"'
 run "$gpu" cuda "$out/cuda_03" cases/dam_break_2d.toml --set 'time.end="0.3 s"'
@@ -44,14 +46,21 @@ paste -d, <(tail -n 1 "$out/openmp_03/front.csv") <(tail -n 1 "$out/cuda_03/fron
   awk -F, '{ d = ($4 > $11 ? $4 - $11 : $11 - $4) / $4;
              printf "front at t = 0.3 s: OpenMP x = %.5f m, CUDA x = %.5f m, relative difference %.2e\n", $4, $11, d }'
 
-echo "== speed-up: 100 steps, particle-steps/s (median of 3)"
+echo "== speed-up: kmps bench, 20 steps after 5, median of 3"
+bench() { # binary backend threads case
+  local bin=$1 backend=$2 t=$3 c=$4 name="$out/bench_${4}_${2}_${3}"
+  OMP_NUM_THREADS=$t OMP_PROC_BIND=spread OMP_PLACES=threads "$bin" bench "cases/$c.toml" --backend "$backend" \
+    --steps 20 --warmup 5 --repeat 3 --json "$name.json" >"$name.txt" 2>&1 || { tail -n 20 "$name.txt"; return 1; }
+  python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(d['seconds_per_step'], d['particle_steps_per_second'], d['cg_iterations_per_step'])" "$name.json"
+}
+printf "| case | particles | CUDA s/step | OpenMP 1 thread s/step | OpenMP %s threads s/step | CUDA / 1 thread | CUDA / %s threads |\n" "$threads" "$threads"
+printf "|---|---|---|---|---|---|---|\n"
 for c in dam_break_3d dam_break_3d_200k; do
-  for b in openmp cuda; do
-    bin=$cpu
-    [ $b = cuda ] && bin=$gpu
-    for k in 1 2 3; do
-      run "$bin" $b "$out/${c}_${b}_$k" cases/$c.toml --set time.max_steps=100 --set output.interval='"10 s"' |
-        sed -E 's/.* in ([0-9.]+) s wall.*, ([0-9.e+]+) particle-steps.*/\1 \2/'
-    done | sort -n | sed -n 2p | awk -v c=$c -v b=$b '{ printf "%s %s: %s s wall, %s particle-steps/s\n", c, b, $1, $2 }'
-  done
+  read -r g _ _ < <(bench "$gpu" cuda 1 $c)
+  read -r s1 _ _ < <(bench "$cpu" openmp 1 $c)
+  read -r sn _ _ < <(bench "$cpu" openmp "$threads" $c)
+  n=$(python3 -c "import json; print(json.load(open('$out/bench_${c}_cuda_1.json'))['particles'])")
+  awk -v c=$c -v n=$n -v g=$g -v s1=$s1 -v sn=$sn 'BEGIN { printf "| %s | %d | %.4f | %.4f | %.4f | %.1fx | %.1fx |\n", c, n, g, s1, sn, s1 / g, sn / g }'
 done
+echo "== 1 s of the 3D dam break on CUDA"
+run "$gpu" cuda "$out/cuda_3d_1s" cases/dam_break_3d.toml --set output.interval='"0.1 s"'
