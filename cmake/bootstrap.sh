@@ -12,7 +12,7 @@ what=${1:-build}
 
 # 1. System packages (Debian names), installed only when missing.
 packages=(g++ cmake ninja-build git ca-certificates xz-utils patch libhdf5-dev hdf5-tools libeigen3-dev
-          libtomlplusplus-dev libgtest-dev python3 python3-numpy python3-matplotlib python3-h5py)
+          libtomlplusplus-dev libgtest-dev libhypre-dev python3 python3-numpy python3-matplotlib python3-h5py)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -9,6 +9,20 @@ if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
   target_compile_options(kmps_case PRIVATE --host-only)
 endif()
 
+# hypre (optional): BoomerAMG-preconditioned CG as solver.method = "amg-pcg". Host code, like the case reader.
+add_library(kmps_hypre STATIC kmps/HyprePCG.cpp)
+target_include_directories(kmps_hypre PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(kmps_hypre PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
+  target_compile_options(kmps_hypre PRIVATE --host-only)
+endif()
+if(KMPS_HAVE_HYPRE)
+  target_compile_definitions(kmps_hypre PUBLIC KMPS_HAVE_HYPRE)
+  target_include_directories(kmps_hypre SYSTEM PRIVATE ${HYPRE_INCLUDE_DIR})
+  target_link_libraries(kmps_hypre PRIVATE ${HYPRE_LIBRARY} MPI::MPI_CXX MPI::MPI_C)
+  target_compile_definitions(kmps_case PRIVATE KMPS_HAVE_HYPRE)
+endif()
+
 add_library(kmps
   kmps/Bench.cpp
   kmps/Compare.cpp
@@ -20,7 +34,7 @@ add_library(kmps
   kmps/SolverOpenMP.cpp
   kmps/SolverCuda.cpp)
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kmps PUBLIC kmps_case Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5)
+target_link_libraries(kmps PUBLIC kmps_case kmps_hypre Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5)
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 add_executable(kmps_cli app/main.cpp)

@@ -3,6 +3,7 @@
 #include <kmps/Geometry.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/PressurePoisson.hpp>
+#include <kmps/HyprePCG.hpp>
 #include <kmps/ScaledCG.hpp>
 
 #include "Harness.hpp"
@@ -139,7 +140,7 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         ASSERT_EQ( eigen.info(), Eigen::Success );
 
         // Both implementations of the scaled CG, from a zero and from a warm start.
-        for ( auto kernels : { CGKernels::Fused, CGKernels::KokkosKernels } )
+        for ( auto kernels : { CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
             for ( double start : { 0.0, 1000.0 } )
             {
                 Kokkos::View<double*, mem> p( "p", m );
@@ -159,5 +160,23 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                 EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D " << cgKernelsName( kernels );
                 EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
             }
+
+#ifdef KMPS_HAVE_HYPRE
+        // hypre's AMG-preconditioned CG on the same matrix: the same solution in far fewer iterations.
+        {
+            std::vector<double> x( m, 0.0 );
+            const HyprePCG amg( 1.0e-12, 500, dim == 2 ? 0.25 : 0.5 );
+            const HypreResult r = amg.solve( m, row_map.data(), entries.data(), values.data(), b.data(), x.data() );
+            EXPECT_TRUE( r.converged ) << r.residual;
+            EXPECT_LT( r.iterations, 40 ) << dim << "D";
+            double diff = 0.0, norm = 0.0;
+            for ( int i = 0; i < m; ++i )
+            {
+                diff += ( x[i] - reference( i ) ) * ( x[i] - reference( i ) );
+                norm += reference( i ) * reference( i );
+            }
+            EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D amg-pcg";
+        }
+#endif
     }
 }

@@ -43,6 +43,7 @@ struct Sample
     double cg_iteration = 0.0;            // s per iteration
     double cg_bandwidth = 0.0;            // B/s
     double list_builds = 0.0;             // per step
+    double cg_setup = 0.0;                // s per step (AMG setup)
 };
 
 } // namespace
@@ -94,6 +95,7 @@ int benchCase( const Case& c, const BenchOptions& options )
         s.cg_iteration = t.cg_iterations ? t.cg_iteration_seconds / t.cg_iterations : 0.0;
         s.cg_bandwidth = t.cg_iteration_seconds > 0.0 ? t.cg_bytes / t.cg_iteration_seconds : 0.0;
         s.list_builds = double( t.list_builds ) / t.steps;
+        s.cg_setup = t.cg_setup_seconds / t.steps;
         solver_bytes = std::max( solver_bytes, solver->memoryBytes() );
         samples.push_back( s );
     }
@@ -119,6 +121,7 @@ int benchCase( const Case& c, const BenchOptions& options )
             const double cg_time = med( []( const Sample& x ) { return x.cg_iteration; } );
             const double cg_bw = med( []( const Sample& x ) { return x.cg_bandwidth; } );
             const double builds = med( []( const Sample& x ) { return x.list_builds; } );
+            const double cg_setup = med( []( const Sample& x ) { return x.cg_setup; } );
             const double host_peak = peakHostBytes();
 
             std::printf( "\n  %-24s %10s %7s\n", "stage", "ms/step", "share" );
@@ -129,9 +132,17 @@ int benchCase( const Case& c, const BenchOptions& options )
                          1e3 * staged, 100.0, 1e3 * step );
             std::printf( "\n  throughput        %.3e particle-steps/s, %.1f wall s per simulated s (dt %.3g s)\n",
                          n / step, step / simulated, simulated );
-            std::printf( "  CG                %.1f iterations/step, %.1f us/iteration, %.2f GB/s moved; "
-                         "STREAM triad %.2f GB/s: %.0f %%\n",
-                         cg_it, 1e6 * cg_time, 1e-9 * cg_bw, 1e-9 * stream, 100.0 * cg_bw / stream );
+            if ( c.pressure_solver == PressureSolver::AmgPcg )
+                std::printf( "  CG                %.1f iterations/step (AMG-preconditioned), %.1f us/iteration; "
+                             "STREAM triad %.2f GB/s\n",
+                             cg_it, 1e6 * cg_time, 1e-9 * stream );
+            else
+                std::printf( "  CG                %.1f iterations/step, %.1f us/iteration, %.2f GB/s moved; "
+                             "STREAM triad %.2f GB/s: %.0f %%\n",
+                             cg_it, 1e6 * cg_time, 1e-9 * cg_bw, 1e-9 * stream, 100.0 * cg_bw / stream );
+            if ( c.pressure_solver == PressureSolver::AmgPcg )
+                std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
+                             1e3 * cg_setup );
             std::printf( "  neighbor lists    %.2f rebuilds/step (skin %.3g l0)\n", builds, c.neighbor_skin );
             std::printf( "  memory            peak host %.1f MiB; solver arrays %.1f MiB (%s), %.0f B/particle\n",
                          host_peak / 1048576.0, solver_bytes / 1048576.0,
@@ -155,6 +166,7 @@ int benchCase( const Case& c, const BenchOptions& options )
                    << ",\n  \"cg_iterations_per_step\": " << cg_it << ",\n  \"cg_seconds_per_iteration\": " << cg_time
                    << ",\n  \"cg_bandwidth_bytes_per_second\": " << cg_bw
                    << ",\n  \"stream_triad_bytes_per_second\": " << stream
+                   << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
                    << ",\n  \"list_rebuilds_per_step\": " << builds << ",\n  \"peak_host_bytes\": " << host_peak
                    << ",\n  \"solver_bytes\": " << solver_bytes
                    << ",\n  \"bytes_per_particle\": " << double( solver_bytes ) / n << "\n}\n";

@@ -312,7 +312,21 @@ void applyOverride( toml::table& root, const std::string& assignment )
 
 const char* sourceName( const SourceKind kind ) { return kind == SourceKind::Standard ? "standard" : "improved"; }
 
-const char* cgKernelsName( const CGKernels kind ) { return kind == CGKernels::Fused ? "fused" : "kokkos-kernels"; }
+const char* cgKernelsName( const CGKernels kind )
+{
+    switch ( kind )
+    {
+    case CGKernels::Auto:
+        return "auto";
+    case CGKernels::SingleLaunch:
+        return "single-launch";
+    case CGKernels::ThreeKernel:
+        return "three-kernel";
+    case CGKernels::KokkosKernels:
+        return "kokkos-kernels";
+    }
+    return "?";
+}
 
 Case readCase( const std::string& path, const std::vector<std::string>& overrides )
 {
@@ -376,13 +390,30 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
 
     c.cg_tolerance = in.number( "solver.tolerance", c.cg_tolerance );
     c.cg_max_iterations = in.integer( "solver.max_iterations", c.cg_max_iterations );
-    const std::string kernels = in.string( "solver.kernels", std::string( "fused" ) );
-    if ( kernels == "fused" )
-        c.cg_kernels = CGKernels::Fused;
-    else if ( kernels == "kokkos-kernels" )
-        c.cg_kernels = CGKernels::KokkosKernels;
+    const std::string method = in.string( "solver.method", std::string( "scg" ) );
+    if ( method == "scg" )
+        c.pressure_solver = PressureSolver::ScaledCG;
+    else if ( method == "amg-pcg" )
+    {
+        c.pressure_solver = PressureSolver::AmgPcg;
+#ifndef KMPS_HAVE_HYPRE
+        in.error( "solver.method", "'amg-pcg' needs hypre: this kmps was built without it (install Debian's "
+                                   "libhypre-dev and rebuild; cmake finds it)" );
+#endif
+    }
     else
-        in.error( "solver.kernels", "unknown kernels '" + kernels + "' (use fused or kokkos-kernels)" );
+        in.error( "solver.method", "unknown method '" + method + "' (use scg or amg-pcg)" );
+    const std::string kernels = in.string( "solver.kernels", std::string( "auto" ) );
+    bool known_kernels = false;
+    for ( auto k : { CGKernels::Auto, CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
+        if ( kernels == cgKernelsName( k ) )
+        {
+            c.cg_kernels = k;
+            known_kernels = true;
+        }
+    if ( !known_kernels )
+        in.error( "solver.kernels", "unknown kernels '" + kernels +
+                                        "' (use auto, single-launch, three-kernel or kokkos-kernels)" );
 
     c.end_time = in.quantity( "time.end", time_units, "time", std::nullopt );
     c.dt_max = in.quantity( "time.dt_max", time_units, "time", std::nullopt );
@@ -566,6 +597,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "neighbor_skin", c.neighbor_skin } } );
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },
                                      { "max_iterations", c.cg_max_iterations },
+                                     { "method", c.pressure_solver == PressureSolver::ScaledCG ? "scg" : "amg-pcg" },
                                      { "kernels", cgKernelsName( c.cg_kernels ) } } );
     t.insert( "time", toml::table{ { "end", withUnit( c.end_time, "s" ) },
                                    { "dt_max", withUnit( c.dt_max, "s" ) },

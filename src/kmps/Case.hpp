@@ -16,10 +16,19 @@ enum class SourceKind
     Improved, // Eq. 7 of Kakuda et al. (after Kondo & Koshizuka 2011)
 };
 
-// How the scaled CG is carried out (the same iteration either way; see ScaledCG.hpp).
+// The pressure solver: the paper's scaled CG, or hypre's BoomerAMG-preconditioned CG (where built with hypre).
+enum class PressureSolver
+{
+    ScaledCG,
+    AmgPcg,
+};
+
+// How the scaled CG is carried out (the same iteration every way; see ScaledCG.hpp).
 enum class CGKernels
 {
-    Fused,         // three kernels per iteration
+    Auto,          // single-launch on CPU backends, three-kernel on GPUs
+    SingleLaunch,  // the whole iteration loop in one kernel: one team, barriers between the phases
+    ThreeKernel,   // three kernels and two reductions per iteration
     KokkosKernels, // Kokkos Kernels' spmv, dot, axpby, mult
 };
 
@@ -70,7 +79,8 @@ struct Case
     // [solver]
     double cg_tolerance = 1.0e-8;
     int cg_max_iterations = 2000;
-    CGKernels cg_kernels = CGKernels::Fused;
+    CGKernels cg_kernels = CGKernels::Auto;
+    PressureSolver pressure_solver = PressureSolver::ScaledCG;
 
     // [time]
     double end_time = 0.0;

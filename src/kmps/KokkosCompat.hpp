@@ -53,6 +53,21 @@ struct SumPair
 #endif
 };
 
+} // namespace kmps
+
+// Kokkos::Sum<SumPair> (also in nested, team-level reductions) starts from the pair of zeros.
+namespace Kokkos
+{
+template <>
+struct reduction_identity<kmps::SumPair>
+{
+    KOKKOS_FORCEINLINE_FUNCTION static kmps::SumPair sum() { return kmps::SumPair(); }
+};
+} // namespace Kokkos
+
+namespace kmps
+{
+
 // The command-line flag that sets the host thread count: renamed in Kokkos 3.7.
 inline const char* kokkosThreadsFlag()
 {

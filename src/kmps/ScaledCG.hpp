@@ -1,10 +1,13 @@
 #pragma once
-// The scaled (diagonally preconditioned) conjugate gradient of Kakuda et al. Two implementations of the same
+// The scaled (diagonally preconditioned) conjugate gradient of Kakuda et al. Three implementations of the same
 // iteration, chosen by [solver] kernels:
-//  - "fused" (default): three kernels and two reductions per iteration (q = A p with p.q; the updates of x and r
-//    with r.z and r.r, z = D^-1 r never stored; p = z + beta p), for GPUs and for small CPU runs where each
-//    launch costs;
+//  - "three-kernel": three kernels and two reductions per iteration (q = A p with p.q; the updates of x and r
+//    with r.z and r.r, z = D^-1 r never stored; p = z + beta p);
+//  - "single-launch": the same three phases inside one kernel for the whole solve, run by one team of all the
+//    threads with a barrier between phases: no launch or fork/join per iteration, which is what small CPU runs
+//    pay for. (One team is one GPU block, so not for GPUs.)
 //  - "kokkos-kernels": Kokkos Kernels' spmv, dot, axpby and mult, seven calls per iteration.
+// "auto" (the default) is single-launch on CPU backends and three-kernel on GPUs.
 #include <kmps/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
@@ -26,6 +29,7 @@ struct SolveInfo
     double residual = 0.0; // ||b - A x|| / ||b||
     bool converged = false;
     double iteration_seconds = 0.0; // time in the iterations (fenced), when profiling
+    double setup_seconds = 0.0;     // preconditioner setup (AMG), when there is one
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -36,12 +40,18 @@ class ScaledCG
     using matrix = KokkosSparse::CrsMatrix<double, int, Kokkos::Device<ExecutionSpace, typename MemorySpace::memory_space>,
                                            void, int>;
 
-    ScaledCG( const double tolerance, const int max_iterations, const CGKernels kernels = CGKernels::Fused )
+    ScaledCG( const double tolerance, const int max_iterations, const CGKernels kernels = CGKernels::Auto )
         : _tolerance( tolerance )
         , _max_iterations( max_iterations )
         , _kernels( kernels )
     {
+        if ( _kernels == CGKernels::Auto )
+            _kernels = Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible
+                           ? CGKernels::SingleLaunch
+                           : CGKernels::ThreeKernel;
     }
+
+    CGKernels kernels() const { return _kernels; }
 
     // With profiling on, the iterations are fenced and timed (SolveInfo::iteration_seconds).
     void setProfiling( const bool on ) { _profile = on; }
@@ -102,10 +112,13 @@ class ScaledCG
         Kokkos::Timer timer;
         if ( _kernels == CGKernels::KokkosKernels )
             Kokkos::deep_copy( z, p );
-        while ( info.residual > _tolerance && info.iterations < _max_iterations )
+        if ( _kernels == CGKernels::SingleLaunch )
+            iterateInOneKernel( space, A, x, rz, bnorm, info );
+        while ( _kernels != CGKernels::SingleLaunch && info.residual > _tolerance &&
+                info.iterations < _max_iterations )
         {
             double rr = 0.0, rz_next = 0.0;
-            if ( _kernels == CGKernels::Fused )
+            if ( _kernels == CGKernels::ThreeKernel )
             {
                 // q = A p and p.q in one pass over the matrix.
                 double pAp = 0.0;
@@ -177,6 +190,78 @@ class ScaledCG
 
     std::size_t bytes() const { return 5 * sizeof( double ) * _r.extent( 0 ); }
 
+    // The iterations of solve() as one kernel (single-launch): one team of every thread; each phase is a
+    // team-level loop over the rows, whose reductions every thread receives. Each thread keeps the same rows in
+    // every phase, so only the direction p crosses threads, after a barrier. (Public because nvcc refuses device
+    // lambdas in private member functions.)
+    void iterateInOneKernel( const ExecutionSpace& space, const matrix& A, const vector& x, const double rz_start,
+                             const double bnorm, SolveInfo& info )
+    {
+        using policy = Kokkos::TeamPolicy<ExecutionSpace>;
+        using member = typename policy::member_type;
+        const int n = A.numRows();
+        const auto range = Kokkos::make_pair( 0, n );
+        const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
+                     q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
+        const auto row_map = A.graph.row_map;
+        const auto entries = A.graph.entries;
+        const auto values = A.values;
+        if ( _result.extent( 0 ) == 0 )
+            _result = Kokkos::View<double*, MemorySpace>( "kmps::ppe::cg::result", 2 );
+        const auto result = _result;
+        const double tolerance = _tolerance, residual_start = info.residual;
+        const int max_iterations = _max_iterations;
+        const auto body = KOKKOS_LAMBDA( const member& team )
+        {
+            double rz = rz_start, residual = residual_start;
+            int iterations = 0;
+            while ( residual > tolerance && iterations < max_iterations )
+            {
+                double pAp = 0.0;
+                Kokkos::parallel_reduce(
+                    Kokkos::TeamThreadRange( team, n ),
+                    [&]( const int i, double& sum ) {
+                        double s = 0.0;
+                        for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
+                            s += values( k ) * p( entries( k ) );
+                        q( i ) = s;
+                        sum += p( i ) * s;
+                    },
+                    Kokkos::Sum<double>( pAp ) );
+                if ( !( pAp > 0.0 ) )
+                    break;
+                const double alpha = rz / pAp;
+                SumPair next;
+                Kokkos::parallel_reduce(
+                    Kokkos::TeamThreadRange( team, n ),
+                    [&]( const int i, SumPair& s ) {
+                        x( i ) += alpha * p( i );
+                        const double ri = r( i ) - alpha * q( i );
+                        r( i ) = ri;
+                        s.first += ri * dinv( i ) * ri;
+                        s.second += ri * ri;
+                    },
+                    Kokkos::Sum<SumPair>( next ) );
+                const double beta = next.first / rz;
+                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, n ),
+                                      [&]( const int i ) { p( i ) = dinv( i ) * r( i ) + beta * p( i ); } );
+                team.team_barrier();
+                rz = next.first;
+                ++iterations;
+                residual = math::sqrt( next.second ) / bnorm;
+            }
+            Kokkos::single( Kokkos::PerTeam( team ), [&]() {
+                result( 0 ) = iterations;
+                result( 1 ) = residual;
+            } );
+        };
+        const int team_size = policy( space, 1, 1 ).team_size_max( body, Kokkos::ParallelForTag() );
+        Kokkos::parallel_for( "kmps::ppe::cg::single_launch", policy( space, 1, team_size ), body );
+        const auto host = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _result );
+        info.iterations = static_cast<int>( host( 0 ) );
+        info.residual = host( 1 );
+    }
+
   private:
     void reserve( const int n )
     {
@@ -198,6 +283,7 @@ class ScaledCG
     CGKernels _kernels;
     bool _profile = false;
     vector _r, _z, _p, _q, _dinv;
+    Kokkos::View<double*, MemorySpace> _result;
 };
 
 } // namespace kmps

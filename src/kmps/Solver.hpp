@@ -41,6 +41,7 @@ struct StageTimes
     long steps = 0;
     long cg_iterations = 0;
     double cg_iteration_seconds = 0.0; // inside the CG iterations alone
+    double cg_setup_seconds = 0.0;     // preconditioner setup (AMG), inside the CG stage
     double cg_bytes = 0.0;             // bytes the iterations must move, summed
     long list_builds = 0;
     static const char* name( int stage )

@@ -3,6 +3,7 @@
 #include <kmps/Density.hpp>
 #include <kmps/Diagnostics.hpp>
 #include <kmps/Geometry.hpp>
+#include <kmps/HyprePCG.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/PressurePoisson.hpp>
@@ -13,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <sstream>
 
 namespace kmps
@@ -85,6 +87,8 @@ class Solver : public SolverBase
             _fluid += t == Fluid;
             _walls += t == Wall;
         }
+        if ( c.pressure_solver == PressureSolver::AmgPcg )
+            _hypre = std::make_unique<HyprePCG>( c.cg_tolerance, c.cg_max_iterations, c.dim == 2 ? 0.25 : 0.5 );
         const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
         _search_velocity.setBlocks( blocks );
         _search_pressure.setBlocks( blocks );
@@ -170,10 +174,12 @@ class Solver : public SolverBase
         const int unknowns = system.unknowns;
         SolveInfo info;
         timed( space, StageTimes::Solve, [&] {
-            info = _cg.solve( system.A, system.b, Kokkos::subview( x_unknown, Kokkos::make_pair( 0, unknowns ) ) );
+            const auto x = Kokkos::subview( x_unknown, Kokkos::make_pair( 0, unknowns ) );
+            info = _hypre ? solveByHypre( system, x ) : _cg.solve( system.A, system.b, x );
         } );
         if ( _profile )
         {
+            _times.cg_setup_seconds += info.setup_seconds;
             _times.cg_iterations += info.iterations;
             _times.cg_iteration_seconds += info.iteration_seconds;
             _times.cg_bytes += info.iterations * ScaledCG<ExecutionSpace, memory>::bytesPerIteration(
@@ -345,6 +351,32 @@ class Solver : public SolverBase
         std::swap( _s, _spare );
     }
 
+    // The PPE by hypre's AMG-preconditioned CG, on the host (no copy on CPU backends).
+    SolveInfo solveByHypre( const PressureSystem<ExecutionSpace, memory>& system,
+                            const Kokkos::View<double*, memory>& x )
+    {
+        const auto row_map = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.graph.row_map );
+        const auto entries = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.graph.entries );
+        const auto values = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.values );
+        const auto b = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.b );
+        const auto xh = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), x );
+        SolveInfo info;
+        if ( system.unknowns > 0 )
+        {
+            const HypreResult r = _hypre->solve( system.unknowns, row_map.data(), entries.data(), values.data(),
+                                                 b.data(), xh.data() );
+            info.iterations = r.iterations;
+            info.residual = r.residual;
+            info.converged = r.converged;
+            info.setup_seconds = r.setup_seconds;
+            info.iteration_seconds = r.solve_seconds;
+        }
+        else
+            info.converged = true;
+        Kokkos::deep_copy( x, xh );
+        return info;
+    }
+
     // Runs f as one stage: fenced and timed when profiling.
     template <class F>
     void timed( const ExecutionSpace& space, const int stage, F&& f )
@@ -374,6 +406,7 @@ class Solver : public SolverBase
     Kokkos::View<double*, memory> _n_star, _p_unknowns;
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
+    std::unique_ptr<HyprePCG> _hypre;
     std::vector<std::int64_t> _probe_ids;
     double _time = 0.0;
     double _u_max = 0.0;
