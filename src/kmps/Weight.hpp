@@ -30,10 +30,19 @@ double weight( const WeightKind kind, const double r, const double re )
 
 // w for a squared distance, cut at re^2 before the square root is taken: the form every kernel uses, so that a
 // neighbor list with a skin (pairs beyond re) gives the same sums as an exact one.
+// The log weight takes no square root: log(re / r) = log(re^2 / r^2) / 2.
 KOKKOS_INLINE_FUNCTION
 double weightOfSquared( const WeightKind kind, const double r2, const double re )
 {
-    return r2 < re * re ? weight( kind, math::sqrt( r2 ), re ) : 0.0;
+    const double re2 = re * re;
+    if ( !( r2 < re2 ) )
+        return 0.0;
+    if ( kind == WeightKind::Logarithmic )
+    {
+        const double floor2 = min_weight_distance_fraction * min_weight_distance_fraction * re2;
+        return 0.5 * math::log( re2 / ( r2 > floor2 ? r2 : floor2 ) );
+    }
+    return weight( kind, math::sqrt( r2 ), re );
 }
 
 } // namespace kmps
