@@ -166,3 +166,26 @@ TEST_F( Cli, CompareMatchesByIdAndGatesOnTolerance )
     const Result missing = run( "compare " + ( dir / "a" ).string() + " " + ( dir / "nothing" ).string() );
     EXPECT_EQ( missing.code, 2 ) << missing.output;
 }
+
+// kmps bench and the new solver keys on bad input: one message, exit code 2.
+TEST_F( Cli, BenchRefusesBadInput )
+{
+    const std::string c = std::string( KMPS_CASES_DIR ) + "/dam_break_2d.toml";
+    struct Bad
+    {
+        std::string args, message;
+    };
+    for ( const Bad& bad : { Bad{ "--json " + ( dir / "no" / "such" / "x.json" ).string(), "--json: directory" },
+                             Bad{ "--steps 0", "--steps: '0' is not a positive integer" },
+                             Bad{ "--repeat x", "--repeat: 'x' is not a positive integer" },
+                             Bad{ "--warmup -1", "--warmup: '-1' is not a non-negative integer" },
+                             Bad{ "--overwrite", "unknown option '--overwrite'" },
+                             Bad{ "--set solver.kernels=fast", "key 'solver.kernels': unknown kernels 'fast'" },
+                             Bad{ "--set solver.method=ilu", "key 'solver.method': unknown method 'ilu'" },
+                             Bad{ "--set method.neighbor_skin=-1", "key 'method.neighbor_skin': must be between" } } )
+    {
+        const Result r = run( "bench " + c + " " + bad.args );
+        EXPECT_EQ( r.code, 2 ) << bad.args << "\n" << r.output;
+        EXPECT_NE( r.output.find( bad.message ), std::string::npos ) << bad.args << "\n" << r.output;
+    }
+}

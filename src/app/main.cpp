@@ -201,6 +201,12 @@ int main( int argc, char* argv[] )
     {
         return fail( e.what() );
     }
+    if ( !bench_options.json.empty() )
+    {
+        const auto parent = std::filesystem::path( bench_options.json ).parent_path();
+        if ( !parent.empty() && !std::filesystem::is_directory( parent ) )
+            return fail( "--json: directory '" + parent.string() + "' does not exist" );
+    }
     if ( steps > 0 && !bench )
         c.max_steps = steps;
     if ( steps > 0 && bench )
