@@ -32,6 +32,47 @@ struct SolveInfo
     double setup_seconds = 0.0;     // preconditioner setup (AMG), when there is one
 };
 
+// The three phases of one scaled-CG iteration at row i, shared by the three-kernel and single-launch forms.
+// 1: q_i = (A p)_i; returns p_i q_i, a term of p.Ap.
+template <class Matrix, class Vector>
+KOKKOS_INLINE_FUNCTION double cgProductRow( const Matrix& A, const Vector& p, const Vector& q, const int i )
+{
+    double s = 0.0;
+    for ( int k = A.row_map( i ); k < A.row_map( i + 1 ); ++k )
+        s += A.values( k ) * p( A.entries( k ) );
+    q( i ) = s;
+    return p( i ) * s;
+}
+
+// 2: x_i += alpha p_i, r_i -= alpha q_i; adds r_i z_i (z = D^-1 r) and r_i^2 to `sums`.
+template <class Vector>
+KOKKOS_INLINE_FUNCTION void cgUpdateRow( const Vector& x, const Vector& r, const Vector& p, const Vector& q,
+                                         const Vector& dinv, const double alpha, const int i, SumPair& sums )
+{
+    x( i ) += alpha * p( i );
+    const double ri = r( i ) - alpha * q( i );
+    r( i ) = ri;
+    sums.first += ri * dinv( i ) * ri;
+    sums.second += ri * ri;
+}
+
+// 3: p_i = z_i + beta p_i.
+template <class Vector>
+KOKKOS_INLINE_FUNCTION void cgDirectionRow( const Vector& p, const Vector& r, const Vector& dinv, const double beta,
+                                            const int i )
+{
+    p( i ) = dinv( i ) * r( i ) + beta * p( i );
+}
+
+// The CRS arrays as the row phases read them.
+template <class RowMap, class Entries, class Values>
+struct CrsRows
+{
+    RowMap row_map;
+    Entries entries;
+    Values values;
+};
+
 template <class ExecutionSpace, class MemorySpace>
 class ScaledCG
 {
@@ -69,6 +110,7 @@ class ScaledCG
         const auto row_map = A.graph.row_map;
         const auto entries = A.graph.entries;
         const auto values = A.values;
+        const CrsRows<decltype( row_map ), decltype( entries ), decltype( values )> rows{ row_map, entries, values };
         ExecutionSpace space;
 
         // D^-1; r = b - A x; p = D^-1 r; r.z, r.r and b.b.
@@ -124,13 +166,7 @@ class ScaledCG
                 double pAp = 0.0;
                 Kokkos::parallel_reduce(
                     "kmps::ppe::cg::spmv_dot", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-                    KOKKOS_LAMBDA( const int i, double& sum ) {
-                        double s = 0.0;
-                        for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
-                            s += values( k ) * p( entries( k ) );
-                        q( i ) = s;
-                        sum += p( i ) * s;
-                    },
+                    KOKKOS_LAMBDA( const int i, double& sum ) { sum += cgProductRow( rows, p, q, i ); },
                     Kokkos::Sum<double>( pAp ) );
                 if ( !( pAp > 0.0 ) ) // breakdown (or NaN): stop and report the residual reached
                     break;
@@ -138,20 +174,14 @@ class ScaledCG
                 SumPair next;
                 Kokkos::parallel_reduce(
                     "kmps::ppe::cg::update", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-                    KOKKOS_LAMBDA( const int i, SumPair& s ) {
-                        x( i ) += alpha * p( i );
-                        const double ri = r( i ) - alpha * q( i );
-                        r( i ) = ri;
-                        s.first += ri * dinv( i ) * ri;
-                        s.second += ri * ri;
-                    },
-                    next );
+                    KOKKOS_LAMBDA( const int i, SumPair& sums ) { cgUpdateRow( x, r, p, q, dinv, alpha, i, sums ); },
+                    Kokkos::Sum<SumPair>( next ) );
                 rz_next = next.first;
                 rr = next.second;
                 const double beta = rz_next / rz;
                 Kokkos::parallel_for(
                     "kmps::ppe::cg::direction", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-                    KOKKOS_LAMBDA( const int i ) { p( i ) = dinv( i ) * r( i ) + beta * p( i ); } );
+                    KOKKOS_LAMBDA( const int i ) { cgDirectionRow( p, r, dinv, beta, i ); } );
             }
             else
             {
@@ -203,9 +233,8 @@ class ScaledCG
         const auto range = Kokkos::make_pair( 0, n );
         const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
                      q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
-        const auto row_map = A.graph.row_map;
-        const auto entries = A.graph.entries;
-        const auto values = A.values;
+        const CrsRows<decltype( A.graph.row_map ), decltype( A.graph.entries ), decltype( A.values )> rows{
+            A.graph.row_map, A.graph.entries, A.values };
         if ( _result.extent( 0 ) == 0 )
             _result = Kokkos::View<double*, MemorySpace>( "kmps::ppe::cg::result", 2 );
         const auto result = _result;
@@ -220,13 +249,7 @@ class ScaledCG
                 double pAp = 0.0;
                 Kokkos::parallel_reduce(
                     Kokkos::TeamThreadRange( team, n ),
-                    [&]( const int i, double& sum ) {
-                        double s = 0.0;
-                        for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
-                            s += values( k ) * p( entries( k ) );
-                        q( i ) = s;
-                        sum += p( i ) * s;
-                    },
+                    [&]( const int i, double& sum ) { sum += cgProductRow( rows, p, q, i ); },
                     Kokkos::Sum<double>( pAp ) );
                 if ( !( pAp > 0.0 ) )
                     break;
@@ -234,17 +257,11 @@ class ScaledCG
                 SumPair next;
                 Kokkos::parallel_reduce(
                     Kokkos::TeamThreadRange( team, n ),
-                    [&]( const int i, SumPair& s ) {
-                        x( i ) += alpha * p( i );
-                        const double ri = r( i ) - alpha * q( i );
-                        r( i ) = ri;
-                        s.first += ri * dinv( i ) * ri;
-                        s.second += ri * ri;
-                    },
+                    [&]( const int i, SumPair& sums ) { cgUpdateRow( x, r, p, q, dinv, alpha, i, sums ); },
                     Kokkos::Sum<SumPair>( next ) );
                 const double beta = next.first / rz;
                 Kokkos::parallel_for( Kokkos::TeamThreadRange( team, n ),
-                                      [&]( const int i ) { p( i ) = dinv( i ) * r( i ) + beta * p( i ); } );
+                                      [&]( const int i ) { cgDirectionRow( p, r, dinv, beta, i ); } );
                 team.team_barrier();
                 rz = next.first;
                 ++iterations;
