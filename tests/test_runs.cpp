@@ -94,8 +94,9 @@ TYPED_TEST( Runs, DamBreak2DTo0p3s )
 
 // The neighbor lists' skin changes nothing but speed: a list with a skin holds every pair within each radius at
 // every use (a missing pair would change n* by a whole weight, and p with it), and its extra pairs weigh exactly
-// zero. Only the order of the terms may differ (it follows the cells at each rebuild), hence roundoff (seen: 5e-13
-// in position, 1e-10 in pressure at t = 0.2 s; it grows chaotically later). Skin 0 rebuilds the lists at every use.
+// zero. Only the order of the terms may differ (it follows the cells, whose size includes the skin, and the rebuild
+// times), hence roundoff (seen: 7e-13 in position, 2e-10 in pressure at t = 0.2 s; it grows chaotically later).
+// Skin 0 rebuilds the lists at every use.
 TYPED_TEST( Runs, NeighborSkinChangesOnlyRoundoff )
 {
     HostParticles result[2];

@@ -26,6 +26,20 @@ double median( std::vector<double> v )
     return n % 2 ? v[n / 2] : 0.5 * ( v[n / 2 - 1] + v[n / 2] );
 }
 
+// A string as a JSON string literal.
+std::string jsonString( const std::string& text )
+{
+    std::string out = "\"";
+    for ( const char ch : text )
+    {
+        if ( ch == '"' || ch == '\\' )
+            out += '\\';
+        if ( static_cast<unsigned char>( ch ) >= 0x20 )
+            out += ch;
+    }
+    return out + "\"";
+}
+
 double peakHostBytes()
 {
     rusage usage{};
@@ -99,79 +113,75 @@ int benchCase( const Case& c, const BenchOptions& options )
         solver_bytes = std::max( solver_bytes, solver->memoryBytes() );
         samples.push_back( s );
     }
+    // STREAM triad on the same backend, in the same run: 3 arrays of 2^25 doubles (768 MiB), best of 10.
+    const double stream = solver->streamTriad( 1L << 25, 10 );
+    auto med = [&]( auto field ) {
+        std::vector<double> v;
+        for ( const auto& x : samples )
+            v.push_back( field( x ) );
+        return median( v );
+    };
+    const double step = med( []( const Sample& x ) { return x.step; } );
+    const double simulated = med( []( const Sample& x ) { return x.simulated; } ) / options.steps;
+    double stage[StageTimes::count], staged = 0.0;
+    for ( int k = 0; k < StageTimes::count; ++k )
     {
-        {
-            // STREAM triad on the same backend, in the same run: 3 arrays of 2^25 doubles (768 MiB), best of 10.
-            const double stream = solver->streamTriad( 1L << 25, 10 );
-            auto med = [&]( auto field ) {
-                std::vector<double> v;
-                for ( const auto& x : samples )
-                    v.push_back( field( x ) );
-                return median( v );
-            };
-            const double step = med( []( const Sample& x ) { return x.step; } );
-            const double simulated = med( []( const Sample& x ) { return x.simulated; } ) / options.steps;
-            double stage[StageTimes::count], staged = 0.0;
-            for ( int k = 0; k < StageTimes::count; ++k )
-            {
-                stage[k] = med( [k]( const Sample& x ) { return x.stage[k]; } );
-                staged += stage[k];
-            }
-            const double cg_it = med( []( const Sample& x ) { return x.cg_iterations; } );
-            const double cg_time = med( []( const Sample& x ) { return x.cg_iteration; } );
-            const double cg_bw = med( []( const Sample& x ) { return x.cg_bandwidth; } );
-            const double builds = med( []( const Sample& x ) { return x.list_builds; } );
-            const double cg_setup = med( []( const Sample& x ) { return x.cg_setup; } );
-            const double host_peak = peakHostBytes();
+        stage[k] = med( [k]( const Sample& x ) { return x.stage[k]; } );
+        staged += stage[k];
+    }
+    const double cg_it = med( []( const Sample& x ) { return x.cg_iterations; } );
+    const double cg_time = med( []( const Sample& x ) { return x.cg_iteration; } );
+    const double cg_bw = med( []( const Sample& x ) { return x.cg_bandwidth; } );
+    const double builds = med( []( const Sample& x ) { return x.list_builds; } );
+    const double cg_setup = med( []( const Sample& x ) { return x.cg_setup; } );
+    const double host_peak = peakHostBytes();
 
-            std::printf( "\n  %-24s %10s %7s\n", "stage", "ms/step", "share" );
-            for ( int k = 0; k < StageTimes::count; ++k )
-                std::printf( "  %-24s %10.3f %6.1f %%\n", StageTimes::name( k ), 1e3 * stage[k],
-                             100.0 * stage[k] / staged );
-            std::printf( "  %-24s %10.3f %6.1f %%   (whole step, host clock: %.3f ms)\n", "sum of stages",
-                         1e3 * staged, 100.0, 1e3 * step );
-            std::printf( "\n  throughput        %.3e particle-steps/s, %.1f wall s per simulated s (dt %.3g s)\n",
-                         n / step, step / simulated, simulated );
-            if ( c.pressure_solver == PressureSolver::AmgPcg )
-                std::printf( "  CG                %.1f iterations/step (AMG-preconditioned), %.1f us/iteration; "
-                             "STREAM triad %.2f GB/s\n",
-                             cg_it, 1e6 * cg_time, 1e-9 * stream );
-            else
-                std::printf( "  CG                %.1f iterations/step, %.1f us/iteration, %.2f GB/s moved; "
-                             "STREAM triad %.2f GB/s: %.0f %%\n",
-                             cg_it, 1e6 * cg_time, 1e-9 * cg_bw, 1e-9 * stream, 100.0 * cg_bw / stream );
-            if ( c.pressure_solver == PressureSolver::AmgPcg )
-                std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
-                             1e3 * cg_setup );
-            std::printf( "  neighbor lists    %.2f rebuilds/step (skin %.3g l0)\n", builds, c.neighbor_skin );
-            std::printf( "  memory            peak host %.1f MiB; solver arrays %.1f MiB (%s), %.0f B/particle\n",
-                         host_peak / 1048576.0, solver_bytes / 1048576.0,
-                         options.backend == "cuda" ? "device" : "host", double( solver_bytes ) / n );
-            std::fflush( stdout );
+    std::printf( "\n  %-24s %10s %7s\n", "stage", "ms/step", "share" );
+    for ( int k = 0; k < StageTimes::count; ++k )
+        std::printf( "  %-24s %10.3f %6.1f %%\n", StageTimes::name( k ), 1e3 * stage[k],
+                     100.0 * stage[k] / staged );
+    std::printf( "  %-24s %10.3f %6.1f %%   (whole step, host clock: %.3f ms)\n", "sum of stages",
+                 1e3 * staged, 100.0, 1e3 * step );
+    std::printf( "\n  throughput        %.3e particle-steps/s, %.1f wall s per simulated s (dt %.3g s)\n",
+                 n / step, step / simulated, simulated );
+    if ( c.pressure_solver == PressureSolver::AmgPcg )
+        std::printf( "  CG                %.1f iterations/step (AMG-preconditioned), %.1f us/iteration; "
+                     "STREAM triad %.2f GB/s\n",
+                     cg_it, 1e6 * cg_time, 1e-9 * stream );
+    else
+        std::printf( "  CG                %.1f iterations/step, %.1f us/iteration, %.2f GB/s moved; "
+                     "STREAM triad %.2f GB/s: %.0f %%\n",
+                     cg_it, 1e6 * cg_time, 1e-9 * cg_bw, 1e-9 * stream, 100.0 * cg_bw / stream );
+    if ( c.pressure_solver == PressureSolver::AmgPcg )
+        std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
+                     1e3 * cg_setup );
+    std::printf( "  neighbor lists    %.2f rebuilds/step (skin %.3g l0)\n", builds, c.neighbor_skin );
+    std::printf( "  memory            peak host %.1f MiB; solver arrays %.1f MiB (%s), %.0f B/particle\n",
+                 host_peak / 1048576.0, solver_bytes / 1048576.0,
+                 options.backend == "cuda" ? "device" : "host", double( solver_bytes ) / n );
+    std::fflush( stdout );
 
-            if ( !options.json.empty() )
-            {
-                std::ofstream js( options.json );
-                if ( !js )
-                    throw std::runtime_error( "cannot write '" + options.json + "'" );
-                js << "{\n  \"case\": \"" << c.title << "\",\n  \"backend\": \"" << options.backend
-                   << "\",\n  \"threads\": " << threads << ",\n  \"particles\": " << n
-                   << ",\n  \"fluid\": " << nfluid << ",\n  \"steps\": " << options.steps
-                   << ",\n  \"warmup\": " << options.warmup << ",\n  \"repeat\": " << options.repeat
-                   << ",\n  \"stage_seconds_per_step\": {";
-                for ( int k = 0; k < StageTimes::count; ++k )
-                    js << ( k ? ", " : "" ) << "\"" << StageTimes::name( k ) << "\": " << stage[k];
-                js << "},\n  \"seconds_per_step\": " << step << ",\n  \"particle_steps_per_second\": " << n / step
-                   << ",\n  \"wall_seconds_per_simulated_second\": " << step / simulated
-                   << ",\n  \"cg_iterations_per_step\": " << cg_it << ",\n  \"cg_seconds_per_iteration\": " << cg_time
-                   << ",\n  \"cg_bandwidth_bytes_per_second\": " << cg_bw
-                   << ",\n  \"stream_triad_bytes_per_second\": " << stream
-                   << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
-                   << ",\n  \"list_rebuilds_per_step\": " << builds << ",\n  \"peak_host_bytes\": " << host_peak
-                   << ",\n  \"solver_bytes\": " << solver_bytes
-                   << ",\n  \"bytes_per_particle\": " << double( solver_bytes ) / n << "\n}\n";
-            }
-        }
+    if ( !options.json.empty() )
+    {
+        std::ofstream js( options.json );
+        if ( !js )
+            throw std::runtime_error( "cannot write '" + options.json + "'" );
+        js << "{\n  \"case\": " << jsonString( c.title ) << ",\n  \"backend\": " << jsonString( options.backend )
+           << ",\n  \"threads\": " << threads << ",\n  \"particles\": " << n
+           << ",\n  \"fluid\": " << nfluid << ",\n  \"steps\": " << options.steps
+           << ",\n  \"warmup\": " << options.warmup << ",\n  \"repeat\": " << options.repeat
+           << ",\n  \"stage_seconds_per_step\": {";
+        for ( int k = 0; k < StageTimes::count; ++k )
+            js << ( k ? ", " : "" ) << "\"" << StageTimes::name( k ) << "\": " << stage[k];
+        js << "},\n  \"seconds_per_step\": " << step << ",\n  \"particle_steps_per_second\": " << n / step
+           << ",\n  \"wall_seconds_per_simulated_second\": " << step / simulated
+           << ",\n  \"cg_iterations_per_step\": " << cg_it << ",\n  \"cg_seconds_per_iteration\": " << cg_time
+           << ",\n  \"cg_bandwidth_bytes_per_second\": " << cg_bw
+           << ",\n  \"stream_triad_bytes_per_second\": " << stream
+           << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
+           << ",\n  \"list_rebuilds_per_step\": " << builds << ",\n  \"peak_host_bytes\": " << host_peak
+           << ",\n  \"solver_bytes\": " << solver_bytes
+           << ",\n  \"bytes_per_particle\": " << double( solver_bytes ) / n << "\n}\n";
     }
     return 0;
 }

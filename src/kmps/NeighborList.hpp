@@ -2,11 +2,12 @@
 // Stage 1, neighbor search: a cell list (count -> scan -> fill) and from it a CSR list of the neighbors j != i
 // with |r_j - r_i| < radius. Each cell is sorted by index and a row visits the cells in a fixed order, so a row
 // (and every sum over it) comes in one order on every backend and thread count; rows are not sorted further
-// (sorting 300-400 neighbors per row in 3D cost a fifth of the step). Rows are built for the first `rows` particles only (the solver keeps fluid, then wall, then
-// dummy particles, so that a stage asks for exactly the rows it needs); every particle is a candidate neighbor.
+// (sorting 300-400 neighbors per row in 3D cost a fifth of the step). Rows are built for the first `rows`
+// particles only (the solver keeps fluid, then wall, then dummy particles, so that a stage asks for exactly the
+// rows it needs); every particle is a candidate neighbor.
 //
 // A list built with a radius re + skin serves every use at radius re while no particle has moved by half the skin
-// since it was built (VerletCheck below): the extra pairs carry a zero weight, so the sums are the same as with an
+// since it was built (verletListValid below): the extra pairs carry a zero weight, so the sums are those of an
 // exact list (up to the order of the terms, which follows the cells at the time of the build).
 #include <kmps/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
@@ -28,7 +29,7 @@ struct NeighborList
     int rows = 0;
 };
 
-// Sorts a[begin, end) in place; rows arrive nearly sorted, for which insertion sort is linear.
+// Sorts a[begin, end) in place (the particles of one cell, a handful, nearly sorted: insertion sort is linear).
 template <class View>
 KOKKOS_INLINE_FUNCTION void insertionSort( const View& a, const int begin, const int end )
 {

@@ -70,8 +70,7 @@ class Solver : public SolverBase
         , _search_velocity( domainBox( c ), c.dim,
                             ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0 )
         , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0 )
-        , _cells_order( domainBox( c ), c.dim, std::max( c.velocity_radius, c.pressure_radius ) * c.l0 )
-        , _s( toDevice<memory>( orderedForSolver( initial, _cells_order ) ) )
+        , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
         , _spare( initial.size() )
         , _x_ref( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::reference_position" ),
                   initial.size() )
@@ -92,7 +91,6 @@ class Solver : public SolverBase
         const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
         _search_velocity.setBlocks( blocks );
         _search_pressure.setBlocks( blocks );
-        _cells_order.setBlocks( blocks );
         // A speed no dam break reaches: ten times the free-fall speed from the tank's height.
         double g = 0.0;
         for ( int d = 0; d < 3; ++d )
@@ -123,6 +121,8 @@ class Solver : public SolverBase
             _probe_ids.push_back( best );
         }
         ExecutionSpace space;
+        // Dummy particles carry no pressure: p = 0 for good (the scatter after each solve skips them).
+        Kokkos::deep_copy( space, Kokkos::subview( _s.p, Kokkos::make_pair( _fluid + _walls, _s.n ) ), 0.0 );
         rebuildNeighborLists( space );
         densityAtCurrentPositions( space );
         Kokkos::deep_copy( space, _s.density_prev, _s.density );
@@ -191,7 +191,8 @@ class Solver : public SolverBase
             const auto row_of = system.row_of;
             const bool clamp = c.clamp_negative_pressure;
             Kokkos::parallel_for(
-                "kmps::ppe::scatter", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
+                "kmps::ppe::scatter", Kokkos::RangePolicy<ExecutionSpace>( space, 0, pressure_rows ),
+                KOKKOS_LAMBDA( const int i ) {
                     const int r = row_of( i );
                     const double pi = r >= 0 ? x_unknown( r ) : 0.0;
                     p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
@@ -270,7 +271,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
              viewBytes( _n_star ) + viewBytes( _p_unknowns );
-        b += _search_velocity.bytes() + _search_pressure.bytes() + _cells_order.bytes() + _ppe.bytes() + _cg.bytes();
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes();
         return b;
     }
 
@@ -307,7 +308,8 @@ class Solver : public SolverBase
     // Verlet lists with a skin; they are rebuilt when some fluid particle has moved half the skin since.
     void updateNeighborLists( const ExecutionSpace& space )
     {
-        if ( _lists_valid && verletListValid( maxDisplacement( space, _s.x, _x_ref, _fluid ), _case.neighbor_skin * _case.l0 ) )
+        const double skin = _case.neighbor_skin * _case.l0;
+        if ( _lists_valid && verletListValid( maxDisplacement( space, _s.x, _x_ref, _fluid ), skin ) )
             return;
         rebuildNeighborLists( space );
     }
@@ -323,13 +325,13 @@ class Solver : public SolverBase
     }
 
     // Renumbers the fluid particles in cell order, for memory locality; ids go with them. Wall and dummy
-    // particles never move and keep the order the constructor gave them. The cells are those of the largest
-    // radius without the skin, so that the order (and with it every sum) does not depend on the skin.
+    // particles never move and keep the order the constructor gave them. The cells are the velocity list's, so
+    // that its rows visit their neighbors in nearly increasing index order.
     void reorder( const ExecutionSpace& space )
     {
         ScopedRegion region( "kmps::reorder" );
-        _cells_order.buildCells( space, _s.x, _fluid );
-        const auto order = _cells_order.cellParticles();
+        _search_velocity.buildCells( space, _s.x, _fluid );
+        const auto order = _search_velocity.cellParticles();
         const auto from = _s;
         const auto to = _spare;
         const int fluid = _fluid;
@@ -396,7 +398,7 @@ class Solver : public SolverBase
   private:
     Case _case;
     Operator _op_velocity, _op_pressure;
-    NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure, _cells_order;
+    NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure;
     Particles<memory> _s, _spare;
     int _fluid = 0, _walls = 0;
     NeighborList<memory> _list_velocity, _list_pressure;
