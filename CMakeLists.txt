@@ -21,6 +21,18 @@ endif()
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(tomlplusplus REQUIRED)
 
+# CPU builds are for the machine they are built on: the particle sums vectorize their weights (the log weight's log
+# is most of a 3D step on x86-64 without AVX2). KMPS_ARCH_NATIVE=OFF gives a binary for any x86-64 (or aarch64) CPU.
+# CUDA builds leave the host flags to Kokkos' own Kokkos_ARCH_* choice.
+option(KMPS_ARCH_NATIVE "Compile for the CPU of this machine (-march=native) in CPU-only builds" ON)
+if(KMPS_ARCH_NATIVE AND NOT Kokkos_ENABLE_CUDA)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native KMPS_HAVE_MARCH_NATIVE)
+  if(KMPS_HAVE_MARCH_NATIVE)
+    add_compile_options(-march=native)
+  endif()
+endif()
+
 # hypre for solver.method = "amg-pcg": used where found (Debian: libhypre-dev), unless KMPS_ENABLE_HYPRE=OFF.
 option(KMPS_ENABLE_HYPRE "Use hypre (BoomerAMG-preconditioned CG) where found" ON)
 set(KMPS_HAVE_HYPRE OFF)

@@ -5,7 +5,9 @@
 
 #include "Harness.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 using namespace kmps;
 
@@ -23,6 +25,28 @@ TEST( Weight, Formulas )
         EXPECT_TRUE( std::isfinite( weight( kind, 0.0, re ) ) ) << "a coincident pair gives no inf";
         EXPECT_GT( weight( kind, 0.5, re ), weight( kind, 1.0, re ) ) << "decreasing";
     }
+}
+
+// The inlined log that vectorized rows use: within 1 ulp of the math library's over the range the log weight
+// needs (re^2 / r^2 from 1 to 1e16, the floor), and exact at 1, where the weight must vanish.
+TEST( Weight, InlinedLogWithinOneUlp )
+{
+    std::mt19937_64 rng( 7 );
+    std::uniform_real_distribution<double> exponent( std::log( std::sqrt( 0.5 ) ), std::log( 1.0e16 ) );
+    double worst = 0.0;
+    for ( int k = 0; k < 200000; ++k )
+    {
+        const double x = k < 1000 ? 1.0 + k * 1.0e-9 : std::exp( exponent( rng ) );
+        const double exact = std::log( x );
+        const double ulp = std::nextafter( std::fabs( exact ), 1.0e300 ) - std::fabs( exact );
+        if ( exact != 0.0 )
+            worst = std::max( worst, std::fabs( logAboveHalfSqrt2( x ) - exact ) / ulp );
+    }
+    EXPECT_LE( worst, 1.0 );
+    EXPECT_EQ( logAboveHalfSqrt2( 1.0 ), 0.0 );
+    EXPECT_EQ( logWeightOfSquared( 4.0, 4.0, 1.0e-16 ), 0.0 ) << "zero at re";
+    EXPECT_EQ( logWeightOfSquared( 9.0, 4.0, 1.0e-16 ), 0.0 ) << "zero beyond re";
+    EXPECT_NEAR( logWeightOfSquared( 1.0, 4.0, 1.0e-16 ), std::log( 2.0 ), 1.0e-15 );
 }
 
 TEST( Lattice, ConstantsFromTheIssue )

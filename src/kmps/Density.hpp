@@ -2,6 +2,7 @@
 // Stage 2, particle number density, Eq. 4:  <n>_i = sum_{j != i} w(|r_j - r_i|).
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
+#include <kmps/WeightedRow.hpp>
 
 namespace kmps
 {
@@ -21,12 +22,8 @@ void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokko
         "kmps::density::number_density", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
         KOKKOS_LAMBDA( const int i ) {
             double sum = 0.0;
-            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-            {
-                const int j = neighbors( k );
-                const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                sum += weightOfSquared( kind, dx * dx + dy * dy + dz * dz, re );
-            }
+            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                                     [&]( const int, const double*, const double, const double w ) { sum += w; } );
             density( i ) = sum;
         } );
 }

@@ -2,7 +2,9 @@
 // Stage 1, neighbor search: a cell list (count -> scan -> fill) and from it a CSR list of the neighbors j != i
 // with |r_j - r_i| < radius. Each cell is sorted by index and a row visits the cells in a fixed order, so a row
 // (and every sum over it) comes in one order on every backend and thread count; rows are not sorted further
-// (sorting 300-400 neighbors per row in 3D cost a fifth of the step). Rows are built for the first `rows`
+// (sorting 300-400 neighbors per row in 3D cost a fifth of the step). The list is filled in one pass over the
+// cells, into rows of a fixed capacity that are then packed into the CSR list (a count pass first would visit
+// every candidate twice). Rows are built for the first `rows`
 // particles only (the solver keeps fluid, then wall, then dummy particles, so that a stage asks for exactly the
 // rows it needs); every particle is a candidate neighbor.
 //
@@ -53,14 +55,34 @@ class NeighborSearch
     using int_view = Kokkos::View<int*, MemorySpace>;
     using position_view = Kokkos::View<double* [3], MemorySpace>;
 
-    // Cells of side radius / cells_per_radius: the 5^d block around a particle holds ~40 % fewer candidates in 3D
-    // than the 3^d block of cells of side radius. Particles outside `domain` are put into the nearest border
-    // cell, which keeps the list exact (the clamp cannot separate two particles by more cells) at some cost.
-    static constexpr int cells_per_radius = 2;
+    // Cells of side h = radius / cells_per_radius. A row visits the cells that can hold a point within the radius
+    // of some point of its own cell: in 3D 9.6 radius^3 of candidates, against 15.6 for the 5^3 block of cells of
+    // side radius / 2 and 27 for the 3^3 block of side radius. Particles outside `domain` are put into the
+    // nearest border cell, which keeps the list exact (the clamp only moves a particle away from the cells it is
+    // compared with) at some cost.
+    static constexpr int cells_per_radius = 4;
+    static constexpr int stencil_width = 2 * cells_per_radius + 1;
     NeighborSearch( const Box& domain, const int dim, const double radius )
         : _dim( dim )
         , _radius( radius )
     {
+        // The reach along x of the row of cells at offsets (dy, dz): the largest |dx| for which two points of
+        // cells 0 and (dx, dy, dz) can be closer than the radius (their gap is max(|d| - 1, 0) h per axis), or -1.
+        // The border case gap = radius is kept, so that a round-off in the cell index cannot lose a pair.
+        constexpr int m = cells_per_radius;
+        for ( int dz = -m; dz <= m; ++dz )
+            for ( int dy = -m; dy <= m; ++dy )
+            {
+                const int gy = std::max( std::abs( dy ) - 1, 0 ), gz = std::max( std::abs( dz ) - 1, 0 );
+                int reach = -1;
+                for ( int dx = 0; dx <= m; ++dx )
+                {
+                    const int gx = std::max( dx - 1, 0 );
+                    if ( gx * gx + gy * gy + gz * gz <= m * m )
+                        reach = dx;
+                }
+                _reach[( dy + m ) + stencil_width * ( dz + m )] = reach;
+            }
         _block_end[0] = _block_end[1] = _block_end[2] = std::numeric_limits<int>::max();
         for ( int d = 0; d < 3; ++d )
         {
@@ -86,7 +108,8 @@ class NeighborSearch
     double radius() const { return _radius; }
     std::size_t bytes() const
     {
-        return sizeof( int ) * ( _cell_offsets.span() + _cell_cursor.span() + _cell_of.span() + _cell_particles.span() );
+        return sizeof( int ) * ( _cell_offsets.span() + _cell_cursor.span() + _cell_of.span() + _cell_particles.span() +
+                                 _row_count.span() + _row_slots.span() );
     }
     int numCells() const { return _nblocks * _ncell[0] * _ncell[1] * _ncell[2]; }
 
@@ -177,9 +200,10 @@ class NeighborSearch
         int ncell[3];
         int nblocks;
         double r2max;
+        int reach[stencil_width * stencil_width];
 
-        // Visits, block by block, the cells within cells_per_radius of particle i's in increasing cell index and
-        // calls f(j) for each j != i with |r_j - r_i| < radius.
+        // Visits, block by block, the cells of the stencil around particle i's in increasing cell index and calls
+        // f(j) for each j != i with |r_j - r_i| < radius.
         template <class F>
         KOKKOS_INLINE_FUNCTION void forEachNeighbor( const int i, F&& f ) const
         {
@@ -193,10 +217,13 @@ class NeighborSearch
                 for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
                     for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
                     {
-                        // Cells cx-m..cx+m of one row are contiguous: one range of the cell list.
+                        const int mx = reach[( ky - cy + m ) + stencil_width * ( kz - cz + m )];
+                        if ( mx < 0 )
+                            continue;
+                        // Cells cx-mx..cx+mx of one row are contiguous: one range of the cell list.
                         const int row = n0 * ( ky + n1 * kz ) + block * block_cells;
-                        const int first = cell_offsets( row + ( cx > m ? cx - m : 0 ) );
-                        const int last = cell_offsets( row + ( cx + m < n0 ? cx + m : n0 - 1 ) + 1 );
+                        const int first = cell_offsets( row + ( cx > mx ? cx - mx : 0 ) );
+                        const int last = cell_offsets( row + ( cx + mx < n0 ? cx + mx : n0 - 1 ) + 1 );
                         for ( int s = first; s < last; ++s )
                         {
                             const int j = particles( s );
@@ -221,28 +248,75 @@ class NeighborSearch
     }
 
   public:
-    // The CSR list from the cell list just built. (Public because nvcc refuses device lambdas in private member
-    // functions.)
+    // The CSR list from the cell list just built: one pass fills rows of `_row_capacity` slots and counts every
+    // neighbor (also those past the capacity, which then grows and the pass is repeated, rarely); a scan packs the
+    // rows into the list. The first build counts first, to size the rows. (Public because nvcc refuses device
+    // lambdas in private member functions.)
     void buildList( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list )
     {
         if ( static_cast<int>( list.offsets.extent( 0 ) ) < n + 1 )
             list.offsets = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::offsets" ),
                                      n + 1 );
+        if ( static_cast<int>( _row_count.extent( 0 ) ) < n )
+            _row_count = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::row_count" ), n );
         list.radius = _radius;
         list.rows = n;
-        auto offsets = list.offsets;
-        const CellGrid grid{ _cell_of,  _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
-                             _nblocks, _radius * _radius };
+        CellGrid grid{ _cell_of, _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
+                       _nblocks, _radius * _radius, {} };
+        for ( int k = 0; k < stencil_width * stencil_width; ++k )
+            grid.reach[k] = _reach[k];
+        auto count = _row_count;
 
+        if ( _row_capacity == 0 )
+        {
+            int most = 0;
+            Kokkos::parallel_reduce(
+                "kmps::neighbors::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i, int& m ) {
+                    int c = 0;
+                    grid.forEachNeighbor( i, [&]( int ) { ++c; } );
+                    if ( c > m )
+                        m = c;
+                },
+                Kokkos::Max<int>( most ) );
+            growRows( most );
+        }
+        for ( ;; )
+        {
+            if ( _row_slots.extent( 0 ) < static_cast<std::size_t>( n ) * _row_capacity )
+                _row_slots = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::row_slots" ),
+                                       static_cast<std::size_t>( n ) * _row_capacity );
+            auto slots = _row_slots;
+            const std::size_t capacity = _row_capacity;
+            int most = 0;
+            Kokkos::parallel_reduce(
+                "kmps::neighbors::fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i, int& m ) {
+                    const std::size_t first = i * capacity;
+                    std::size_t c = 0;
+                    grid.forEachNeighbor( i, [&]( int j ) {
+                        if ( c < capacity )
+                            slots( first + c ) = j;
+                        ++c;
+                    } );
+                    count( i ) = static_cast<int>( c );
+                    if ( static_cast<int>( c ) > m )
+                        m = static_cast<int>( c );
+                },
+                Kokkos::Max<int>( most ) );
+            if ( most <= _row_capacity )
+                break;
+            growRows( most );
+        }
+
+        auto offsets = list.offsets;
         Kokkos::parallel_scan(
-            "kmps::neighbors::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n + 1 ),
+            "kmps::neighbors::offsets", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n + 1 ),
             KOKKOS_LAMBDA( const int i, int& sum, const bool final ) {
-                int count = 0;
-                if ( i < n )
-                    grid.forEachNeighbor( i, [&]( int ) { ++count; } );
+                const int c = i < n ? count( i ) : 0;
                 if ( final )
                     offsets( i ) = sum;
-                sum += count;
+                sum += c;
             } );
         int total = 0;
         Kokkos::deep_copy( total, Kokkos::subview( offsets, n ) );
@@ -250,14 +324,20 @@ class NeighborSearch
             list.neighbors = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::neighbors" ),
                                        total + total / 5 );
         auto neighbors = list.neighbors;
+        auto slots = _row_slots;
+        const std::size_t capacity = _row_capacity;
         Kokkos::parallel_for(
-            "kmps::neighbors::fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
-                int k = offsets( i );
-                grid.forEachNeighbor( i, [&]( int j ) { neighbors( k++ ) = j; } );
+            "kmps::neighbors::pack", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
+                const int first = offsets( i );
+                for ( int k = 0; k < count( i ); ++k )
+                    neighbors( first + k ) = slots( i * capacity + k );
             } );
     }
 
   private:
+    // Room for the largest row seen and an eighth more, so that a list slowly filling up is not rebuilt twice.
+    void growRows( const int most ) { _row_capacity = std::max( _row_capacity, most + most / 8 + 8 ); }
+
     void allocateCells()
     {
         const int ncells = numCells();
@@ -271,7 +351,9 @@ class NeighborSearch
     int _ncell[3];
     int _block_end[3];
     int _nblocks = 1;
-    int_view _cell_offsets, _cell_cursor, _cell_of, _cell_particles;
+    int _reach[stencil_width * stencil_width];
+    int _row_capacity = 0;
+    int_view _cell_offsets, _cell_cursor, _cell_of, _cell_particles, _row_count, _row_slots;
 };
 
 // The largest displacement of particles [0, n) between two position sets: a Verlet list built at x_ref with a

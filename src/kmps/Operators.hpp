@@ -3,6 +3,7 @@
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Particles.hpp>
+#include <kmps/WeightedRow.hpp>
 
 namespace kmps
 {
@@ -33,20 +34,14 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                         phi_hat = phi( j );
                 }
             double g[3] = { 0.0, 0.0, 0.0 };
-            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-            {
-                const int j = neighbors( k );
-                if ( type( j ) == Dummy )
-                    continue;
-                const double d[3] = { x( j, 0 ) - x( i, 0 ), x( j, 1 ) - x( i, 1 ), x( j, 2 ) - x( i, 2 ) };
-                const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                const double w = weightOfSquared( kind, r2, re );
-                if ( w == 0.0 )
-                    continue;
-                const double f = ( phi( j ) - phi_hat ) * w / r2;
-                for ( int a = 0; a < 3; ++a )
-                    g[a] += f * d[a];
-            }
+            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                                     [&]( const int j, const double* d, const double r2, const double w ) {
+                                         if ( type( j ) == Dummy || w == 0.0 )
+                                             return;
+                                         const double f = ( phi( j ) - phi_hat ) * w / r2;
+                                         for ( int a = 0; a < 3; ++a )
+                                             g[a] += f * d[a];
+                                     } );
             for ( int a = 0; a < 3; ++a )
                 grad( i, a ) = coef * g[a];
         } );
@@ -67,14 +62,12 @@ void laplacian( const ExecutionSpace& space, const Operator& op, const Kokkos::V
     Kokkos::parallel_for(
         "kmps::laplacian::eq6", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
             double s[3] = { 0.0, 0.0, 0.0 };
-            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-            {
-                const int j = neighbors( k );
-                const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                const double w = weightOfSquared( kind, dx * dx + dy * dy + dz * dz, re );
-                for ( int a = 0; a < 3; ++a )
-                    s[a] += ( phi( j, a ) - phi( i, a ) ) * w;
-            }
+            const double phi_i[3] = { phi( i, 0 ), phi( i, 1 ), phi( i, 2 ) };
+            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                                     [&]( const int j, const double*, const double, const double w ) {
+                                         for ( int a = 0; a < 3; ++a )
+                                             s[a] += ( phi( j, a ) - phi_i[a] ) * w;
+                                     } );
             for ( int a = 0; a < 3; ++a )
                 lap( i, a ) = coef * s[a];
         } );

@@ -9,6 +9,7 @@
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Particles.hpp>
+#include <kmps/WeightedRow.hpp>
 
 #include <KokkosSparse_CrsMatrix.hpp>
 
@@ -150,24 +151,19 @@ class PressureAssembly
                 const int diag_slot = row_map( r );
                 int e = diag_slot + 1;
                 double diag = 0.0;
-                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-                {
-                    const int j = neighbors( k );
-                    if ( type( j ) == Dummy )
-                        continue;
-                    const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                    const double r2 = dx * dx + dy * dy + dz * dz;
-                    if ( r2 >= re2 )
-                        continue;
-                    const double w = coef * weightOfSquared( kind, r2, re );
-                    diag += w;
-                    const int column = row_of( j );
-                    if ( column < 0 )
-                        continue; // a surface neighbor: p_j = 0
-                    entries( e ) = column;
-                    values( e ) = -w;
-                    ++e;
-                }
+                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                                         [&]( const int j, const double*, const double r2, const double w_ij ) {
+                                             if ( type( j ) == Dummy || r2 >= re2 )
+                                                 return;
+                                             const double w = coef * w_ij;
+                                             diag += w;
+                                             const int column = row_of( j );
+                                             if ( column < 0 )
+                                                 return; // a surface neighbor: p_j = 0
+                                             entries( e ) = column;
+                                             values( e ) = -w;
+                                             ++e;
+                                         } );
                 entries( diag_slot ) = r;
                 values( diag_slot ) = diag + diag_shift;
                 b( r ) = source == SourceKind::Standard

@@ -3,6 +3,8 @@
 #include <kmps/KokkosCompat.hpp>
 #include <kmps/WeightKind.hpp>
 
+#include <cstring>
+
 namespace kmps
 {
 
@@ -28,6 +30,57 @@ double weight( const WeightKind kind, const double r, const double re )
     return 0.0;
 }
 
+// log x for finite x >= sqrt(2)/2, within 1 ulp of the libm log, as straight-line arithmetic that a compiler
+// vectorizes (the libm call does not): x = 2^e m with m in [sqrt(2)/2, sqrt(2)) taken from the bits, then
+// log m = 2 atanh(s), s = (m - 1) / (m + 1), |s| < 0.172, by its Taylor series to s^23, written as fdlibm writes
+// it (f - (f^2/2 - s (f^2/2 + R))) for accuracy near m = 1. Below sqrt(2)/2 it returns finite garbage.
+KOKKOS_INLINE_FUNCTION
+double logAboveHalfSqrt2( const double x )
+{
+    constexpr unsigned long long half_sqrt2 = 0x3fe6a09e667f3bcdull; // the bits of sqrt(2)/2
+    unsigned long long bits;
+    memcpy( &bits, &x, sizeof( bits ) );
+    const unsigned long long u = bits - half_sqrt2;
+    // e = u >> 52 as a double: the integer placed in the mantissa of 2^52, then 2^52 taken away.
+    const unsigned long long e_bits = ( u >> 52 ) | 0x4330000000000000ull;
+    const unsigned long long m_bits = ( u & 0x000fffffffffffffull ) + half_sqrt2;
+    double e, m;
+    memcpy( &e, &e_bits, sizeof( e ) );
+    memcpy( &m, &m_bits, sizeof( m ) );
+    e -= 4503599627370496.0;
+    const double f = m - 1.0, s = f / ( 2.0 + f ), z = s * s;
+    double p = 1.0 / 23.0;
+    p = p * z + 1.0 / 21.0;
+    p = p * z + 1.0 / 19.0;
+    p = p * z + 1.0 / 17.0;
+    p = p * z + 1.0 / 15.0;
+    p = p * z + 1.0 / 13.0;
+    p = p * z + 1.0 / 11.0;
+    p = p * z + 1.0 / 9.0;
+    p = p * z + 1.0 / 7.0;
+    p = p * z + 1.0 / 5.0;
+    p = p * z + 1.0 / 3.0;
+    const double half_f2 = 0.5 * f * f;
+    const double log_m = f - ( half_f2 - s * ( half_f2 + 2.0 * z * p ) );
+    constexpr double ln2_hi = 6.93147180369123816490e-01, ln2_lo = 1.90821492927058770002e-10; // hi + lo = ln 2
+    return e * ln2_hi + ( log_m + e * ln2_lo );
+}
+
+// The log weight of a squared distance, without a branch: 0.5 log(re^2 / r^2) for r < re (r2 floored), else 0. On a
+// CPU with AVX2 the inlined log above, which a loop over a row vectorizes; elsewhere (GPUs, older CPUs, where it would
+// not pay) the math library's.
+KOKKOS_INLINE_FUNCTION
+double logWeightOfSquared( const double r2, const double re2, const double floor2 )
+{
+    const double ratio = re2 / ( r2 > floor2 ? r2 : floor2 );
+#if defined( __AVX2__ ) && !defined( __CUDA_ARCH__ )
+    const double w = 0.5 * logAboveHalfSqrt2( ratio );
+#else
+    const double w = r2 < re2 ? 0.5 * math::log( ratio ) : 0.0;
+#endif
+    return r2 < re2 ? w : 0.0;
+}
+
 // w for a squared distance, cut at re^2 before the square root is taken: the form every kernel uses, so that a
 // neighbor list with a skin (pairs beyond re) gives the same sums as an exact one.
 // The log weight takes no square root: log(re / r) = log(re^2 / r^2) / 2.
@@ -38,10 +91,7 @@ double weightOfSquared( const WeightKind kind, const double r2, const double re 
     if ( !( r2 < re2 ) )
         return 0.0;
     if ( kind == WeightKind::Logarithmic )
-    {
-        const double floor2 = min_weight_distance_fraction * min_weight_distance_fraction * re2;
-        return 0.5 * math::log( re2 / ( r2 > floor2 ? r2 : floor2 ) );
-    }
+        return logWeightOfSquared( r2, re2, min_weight_distance_fraction * min_weight_distance_fraction * re2 );
     return weight( kind, math::sqrt( r2 ), re );
 }
 

@@ -147,8 +147,12 @@ class Solver : public SolverBase
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         timed( space, StageTimes::Prediction, [&] {
             predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluid );
+            // The pressure list holds every pair a collision can involve (its radius is the larger), in a sixth
+            // of the velocity list's candidates in 3D.
+            const double distance = c.collision_distance * c.l0;
             if ( c.collision )
-                collide( space, c.collision_distance * c.l0, c.restitution, dt, _s, _list_velocity, _du, fluid );
+                collide( space, distance, c.restitution, dt, _s,
+                         distance < _op_pressure.re ? _list_pressure : _list_velocity, _du, fluid );
         } );
 
         // 1-2 again at the predicted positions, for the pressure radius: n*.
