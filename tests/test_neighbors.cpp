@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 using namespace kmps;
@@ -17,6 +18,39 @@ class Neighbors : public ::testing::Test
 };
 TYPED_TEST_SUITE( Neighbors, test::Backends, test::BackendName );
 
+// The list of every particle's neighbors against a brute-force search, row by row.
+template <class Memory>
+long expectBruteForce( const HostParticles& h, const NeighborList<Memory>& list, const double radius,
+                       const std::string& what )
+{
+    const int n = static_cast<int>( h.id.size() );
+    const auto offsets = test::toHostView( list.offsets );
+    const auto neighbors = test::toHostView( list.neighbors );
+    long total = 0;
+    for ( int i = 0; i < n; ++i )
+    {
+        std::vector<int> expected;
+        for ( int j = 0; j < n; ++j )
+        {
+            if ( j == i )
+                continue;
+            const double dx = h.x[3 * j] - h.x[3 * i], dy = h.x[3 * j + 1] - h.x[3 * i + 1],
+                         dz = h.x[3 * j + 2] - h.x[3 * i + 2];
+            if ( dx * dx + dy * dy + dz * dz < radius * radius )
+                expected.push_back( j );
+        }
+        std::vector<int> got( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
+        std::sort( got.begin(), got.end() );
+        EXPECT_EQ( got, expected ) << what << " particle " << i;
+        if ( got != expected )
+            return -1;
+        total += static_cast<long>( expected.size() );
+    }
+    return total;
+}
+
+// Every cell size (m = 1 .. 4 cells per radius), in 2D and 3D; then the same search and list again after the
+// particles have been crowded together, so that the rows outgrow the capacity the first build gave them.
 TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
 {
     using exec = TypeParam;
@@ -24,47 +58,84 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
     std::mt19937 rng( 12345 );
     for ( int dim : { 2, 3 } )
         for ( double radius : { 0.024, 0.048 } )
-        {
-            const int n = dim == 2 ? 3000 : 4000;
-            Box box;
-            for ( int d = 0; d < dim; ++d )
-                box.hi[d] = dim == 2 ? 0.5 : 0.25;
-            // Some particles outside the grid: they are clamped into border cells and must still be found.
-            std::uniform_real_distribution<double> u( -0.05, 1.05 );
-            HostParticles h;
-            for ( int i = 0; i < n; ++i )
+            for ( int m : { 1, 2, 3, 4 } )
             {
-                for ( int d = 0; d < 3; ++d )
-                    h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
-                h.type.push_back( Fluid );
-                h.id.push_back( i );
-            }
-            auto s = toDevice<mem>( h );
-            NeighborSearch<exec, mem> search( box, dim, radius );
-            NeighborList<mem> list;
-            search.build( exec(), s.x, s.n, list );
-            const auto offsets = test::toHostView( list.offsets );
-            const auto neighbors = test::toHostView( list.neighbors );
-            long total = 0;
-            for ( int i = 0; i < n; ++i )
-            {
-                std::vector<int> expected;
-                for ( int j = 0; j < n; ++j )
+                const int n = dim == 2 ? 3000 : 4000;
+                Box box;
+                for ( int d = 0; d < dim; ++d )
+                    box.hi[d] = dim == 2 ? 0.5 : 0.25;
+                // Some particles outside the grid: they are clamped into border cells and must still be found.
+                std::uniform_real_distribution<double> u( -0.05, 1.05 );
+                HostParticles h;
+                for ( int i = 0; i < n; ++i )
                 {
-                    if ( j == i )
-                        continue;
-                    const double dx = h.x[3 * j] - h.x[3 * i], dy = h.x[3 * j + 1] - h.x[3 * i + 1],
-                                 dz = h.x[3 * j + 2] - h.x[3 * i + 2];
-                    if ( dx * dx + dy * dy + dz * dz < radius * radius )
-                        expected.push_back( j );
+                    for ( int d = 0; d < 3; ++d )
+                        h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
+                    h.type.push_back( Fluid );
+                    h.id.push_back( i );
                 }
-                std::vector<int> got( neighbors.data() + offsets( i ), neighbors.data() + offsets( i + 1 ) );
-                std::sort( got.begin(), got.end() );
-                ASSERT_EQ( got, expected ) << dim << "D radius " << radius << " particle " << i;
-                total += static_cast<long>( expected.size() );
+                auto s = toDevice<mem>( h );
+                NeighborSearch<exec, mem> search( box, dim, radius, radius / ( m + 0.5 ) );
+                ASSERT_EQ( search.cellsPerRadius(), m );
+                NeighborList<mem> list;
+                search.build( exec(), s.x, s.n, list );
+                const std::string what = std::to_string( dim ) + "D radius " + std::to_string( radius ) + " m " +
+                                         std::to_string( m );
+                const long total = expectBruteForce( h, list, radius, what );
+                EXPECT_GT( total, 10L * n ) << "the test must exercise real neighborhoods";
+
+                for ( auto& v : h.x )
+                    v *= 0.5;
+                auto crowded = toDevice<mem>( h );
+                search.build( exec(), crowded.x, crowded.n, list );
+                const long crowded_total = expectBruteForce( h, list, radius, what + " crowded" );
+                EXPECT_GT( crowded_total, 3 * total ) << "the rows must have grown past their first capacity";
             }
-            EXPECT_GT( total, 10L * n ) << "the test must exercise real neighborhoods";
-        }
+}
+
+// Blocks after the first that never move keep their cells; a rebuild after the first block has moved gives the
+// list a fresh search gives, entry for entry.
+TYPED_TEST( Neighbors, FixedTailRebuildsOnlyTheFirstBlock )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 99 );
+    std::uniform_real_distribution<double> u( 0.0, 1.0 );
+    const int n = 3000, radius_cells = 4;
+    const double radius = 0.03;
+    Box box;
+    box.hi[0] = box.hi[1] = 0.5;
+    HostParticles h;
+    for ( int i = 0; i < n; ++i )
+    {
+        h.x.insert( h.x.end(), { 0.5 * u( rng ), 0.5 * u( rng ), 0.0 } );
+        h.type.push_back( Fluid );
+        h.id.push_back( i );
+    }
+    const std::vector<int> blocks{ n / 2, 3 * n / 4, n };
+    NeighborSearch<exec, mem> search( box, 2, radius, radius / radius_cells );
+    search.setBlocks( blocks, true );
+    NeighborList<mem> list;
+    search.build( exec(), toDevice<mem>( h ).x, n, list );
+    for ( int i = 0; i < n / 2; ++i )
+        for ( int d = 0; d < 2; ++d )
+            h.x[3 * i + d] = 0.5 * u( rng );
+    const auto moved = toDevice<mem>( h );
+    search.build( exec(), moved.x, n, list );
+    EXPECT_GT( expectBruteForce( h, list, radius, "after the first block moved" ), 10L * n );
+
+    NeighborSearch<exec, mem> fresh( box, 2, radius, radius / radius_cells );
+    fresh.setBlocks( blocks );
+    NeighborList<mem> expected;
+    fresh.build( exec(), moved.x, n, expected );
+    const auto a = test::toHostView( list.offsets ), b = test::toHostView( expected.offsets );
+    const auto na = test::toHostView( list.neighbors ), nb = test::toHostView( expected.neighbors );
+    for ( int i = 0; i < n; ++i )
+    {
+        ASSERT_EQ( a( i + 1 ), b( i + 1 ) );
+        for ( int k = a( i ); k < a( i + 1 ); ++k )
+            ASSERT_EQ( na( k ), nb( k ) ) << "row " << i;
+    }
 }
 
 TYPED_TEST( Neighbors, CellListHoldsEveryParticleOnceInIndexOrder )

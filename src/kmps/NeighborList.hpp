@@ -55,21 +55,27 @@ class NeighborSearch
     using int_view = Kokkos::View<int*, MemorySpace>;
     using position_view = Kokkos::View<double* [3], MemorySpace>;
 
-    // Cells of side h = radius / cells_per_radius. A row visits the cells that can hold a point within the radius
-    // of some point of its own cell: in 3D 9.6 radius^3 of candidates, against 15.6 for the 5^3 block of cells of
-    // side radius / 2 and 27 for the 3^3 block of side radius. Particles outside `domain` are put into the
-    // nearest border cell, which keeps the list exact (the clamp only moves a particle away from the cells it is
-    // compared with) at some cost.
-    static constexpr int cells_per_radius = 4;
-    static constexpr int stencil_width = 2 * cells_per_radius + 1;
-    NeighborSearch( const Box& domain, const int dim, const double radius )
+    // Cells of side h = radius / m, m = cells_per_radius() from 1 to max_cells_per_radius. A row visits the cells
+    // that can hold a point within the radius of some point of its own cell: in 3D 9.6 radius^3 of candidates at
+    // m = 4, 15.6 at m = 2 and 27 at m = 1. Finer cells cost a fixed amount per cell and per row of cells, so m is
+    // the largest that keeps the cells at least `min_cell` wide (the spacing: about one particle a cell); without
+    // it m = 2. Particles outside `domain` are put into the nearest border cell, which keeps the list exact (the
+    // clamp only moves a particle away from the cells it is compared with) at some cost.
+    static constexpr int max_cells_per_radius = 4;
+    static constexpr int stencil_width = 2 * max_cells_per_radius + 1;
+    NeighborSearch( const Box& domain, const int dim, const double radius, const double min_cell = 0.0 )
         : _dim( dim )
         , _radius( radius )
+        , _m( min_cell > 0.0 ? std::max( 1, std::min( max_cells_per_radius,
+                                                     static_cast<int>( std::floor( radius / min_cell ) ) ) )
+                             : 2 )
     {
         // The reach along x of the row of cells at offsets (dy, dz): the largest |dx| for which two points of
         // cells 0 and (dx, dy, dz) can be closer than the radius (their gap is max(|d| - 1, 0) h per axis), or -1.
         // The border case gap = radius is kept, so that a round-off in the cell index cannot lose a pair.
-        constexpr int m = cells_per_radius;
+        const int m = _m;
+        for ( int k = 0; k < stencil_width * stencil_width; ++k )
+            _reach[k] = -1;
         for ( int dz = -m; dz <= m; ++dz )
             for ( int dy = -m; dy <= m; ++dy )
             {
@@ -88,7 +94,7 @@ class NeighborSearch
         {
             _lo[d] = domain.lo[d];
             _ncell[d] = d < dim ? std::max( 1, static_cast<int>( std::ceil( ( domain.hi[d] - domain.lo[d] ) *
-                                                                           cells_per_radius / radius ) ) )
+                                                                           _m / radius ) ) )
                                 : 1;
         }
         allocateCells();
@@ -97,15 +103,20 @@ class NeighborSearch
     // The particles fall into up to three blocks of consecutive indices, [0, ends[0]), [ends[0], ends[1]), ...,
     // each kept in cell order by the solver (fluid, wall, dummy). Each block has its own cells and a row visits
     // the blocks one after the other: its candidates then arrive in (nearly) increasing index order.
-    void setBlocks( const std::vector<int>& ends )
+    // With `fixed_tail`, the caller promises that the particles after the first block never move (walls and
+    // dummies): their cells are then built once, and later builds redo the first block's only.
+    void setBlocks( const std::vector<int>& ends, const bool fixed_tail = false )
     {
         for ( int b = 0; b < 3; ++b )
             _block_end[b] = b < static_cast<int>( ends.size() ) ? ends[b] : std::numeric_limits<int>::max();
         _nblocks = std::max( 1, std::min( 3, static_cast<int>( ends.size() ) ) );
+        _fixed_tail = fixed_tail && _nblocks > 1;
+        _tail_built_for = -1;
         allocateCells();
     }
 
     double radius() const { return _radius; }
+    int cellsPerRadius() const { return _m; }
     std::size_t bytes() const
     {
         return sizeof( int ) * ( _cell_offsets.span() + _cell_cursor.span() + _cell_of.span() + _cell_particles.span() +
@@ -116,7 +127,7 @@ class NeighborSearch
     // The cell of a point in one block, on the host (the order the solver keeps each block in).
     int cellOf( const double x, const double y, const double z ) const
     {
-        const double h = _radius / cells_per_radius;
+        const double h = _radius / _m;
         return cellIndex( x, _lo[0], h, _ncell[0] ) +
                _ncell[0] * ( cellIndex( y, _lo[1], h, _ncell[1] ) + _ncell[1] * cellIndex( z, _lo[2], h, _ncell[2] ) );
     }
@@ -149,19 +160,25 @@ class NeighborSearch
             _cell_particles =
                 int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::cell_particles" ), n );
         }
-        const int ncells = numCells();
         const int block_cells = _ncell[0] * _ncell[1] * _ncell[2];
         const int end0 = _block_end[0], end1 = _block_end[1];
+        // Only the first block when the others are fixed and in place: it holds particles [0, end0) in offsets
+        // [0, end0) of its cells, and the other blocks' offsets start after it, unchanged.
+        const bool first_only = _fixed_tail && _tail_built_for == n;
+        const int ncells = first_only ? block_cells : numCells();
+        const int count_n = first_only ? end0 : n;
+        _tail_built_for = _fixed_tail ? n : -1;
         auto cell_of = _cell_of;
         auto cursor = _cell_cursor;
         auto offsets = _cell_offsets;
         auto particles = _cell_particles;
-        const double lo0 = _lo[0], lo1 = _lo[1], lo2 = _lo[2], h = _radius / cells_per_radius;
+        const double lo0 = _lo[0], lo1 = _lo[1], lo2 = _lo[2], h = _radius / _m;
         const int n0 = _ncell[0], n1 = _ncell[1], n2 = _ncell[2];
 
-        Kokkos::deep_copy( space, cursor, 0 );
+        const auto cursor_range = Kokkos::make_pair( 0, ncells );
+        Kokkos::deep_copy( space, Kokkos::subview( cursor, cursor_range ), 0 );
         Kokkos::parallel_for(
-            "kmps::neighbors::cell_count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            "kmps::neighbors::cell_count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, count_n ),
             KOKKOS_LAMBDA( const int i ) {
                 const int block = i < end0 ? 0 : ( i < end1 ? 1 : 2 );
                 const int c = cellIndex( x( i, 0 ), lo0, h, n0 ) +
@@ -178,9 +195,9 @@ class NeighborSearch
                     offsets( c ) = sum;
                 sum += count;
             } );
-        Kokkos::deep_copy( space, cursor, 0 );
+        Kokkos::deep_copy( space, Kokkos::subview( cursor, cursor_range ), 0 );
         Kokkos::parallel_for(
-            "kmps::neighbors::cell_fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            "kmps::neighbors::cell_fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, count_n ),
             KOKKOS_LAMBDA( const int i ) {
                 const int c = cell_of( i );
                 particles( offsets( c ) + Kokkos::atomic_fetch_add( &cursor( c ), 1 ) ) = i;
@@ -200,18 +217,29 @@ class NeighborSearch
         int ncell[3];
         int nblocks;
         double r2max;
+        int m;
         int reach[stencil_width * stencil_width];
 
-        // Visits, block by block, the cells of the stencil around particle i's in increasing cell index and calls
-        // f(j) for each j != i with |r_j - r_i| < radius.
+        // Calls f(j) for each j != i with |r_j - r_i| < radius, in the order of forEachCandidate.
         template <class F>
         KOKKOS_INLINE_FUNCTION void forEachNeighbor( const int i, F&& f ) const
+        {
+            forEachCandidate( i, [&]( const int j, const bool within ) {
+                if ( within )
+                    f( j );
+            } );
+        }
+
+        // Visits, block by block, the cells of the stencil around particle i's in increasing cell index and calls
+        // f(j, within) for each particle j there, within = (j != i and |r_j - r_i| < radius): a caller can then
+        // act without a branch on a test that goes either way about half the time.
+        template <class F>
+        KOKKOS_INLINE_FUNCTION void forEachCandidate( const int i, F&& f ) const
         {
             const int n0 = ncell[0], n1 = ncell[1], n2 = ncell[2];
             const int block_cells = n0 * n1 * n2;
             const int c = cell_of( i ) % block_cells;
             const int cx = c % n0, cy = ( c / n0 ) % n1, cz = c / ( n0 * n1 );
-            constexpr int m = cells_per_radius;
             const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
             for ( int block = 0; block < nblocks; ++block )
                 for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
@@ -230,8 +258,7 @@ class NeighborSearch
                             const double dx = x( j, 0 ) - xi;
                             const double dy = x( j, 1 ) - yi;
                             const double dz = x( j, 2 ) - zi;
-                            if ( j != i && dx * dx + dy * dy + dz * dz < r2max )
-                                f( j );
+                            f( j, j != i && dx * dx + dy * dy + dz * dz < r2max );
                         }
                     }
         }
@@ -262,7 +289,7 @@ class NeighborSearch
         list.radius = _radius;
         list.rows = n;
         CellGrid grid{ _cell_of, _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
-                       _nblocks, _radius * _radius, {} };
+                       _nblocks, _radius * _radius, _m, {} };
         for ( int k = 0; k < stencil_width * stencil_width; ++k )
             grid.reach[k] = _reach[k];
         auto count = _row_count;
@@ -292,19 +319,21 @@ class NeighborSearch
             Kokkos::parallel_reduce(
                 "kmps::neighbors::fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
                 KOKKOS_LAMBDA( const int i, int& m ) {
+                    // Every candidate is written, at the next free slot (the last one once the row is full: the
+                    // pass is then repeated with more room), and the slot advances only for a neighbor.
                     const std::size_t first = i * capacity;
                     std::size_t c = 0;
-                    grid.forEachNeighbor( i, [&]( int j ) {
-                        if ( c < capacity )
-                            slots( first + c ) = j;
-                        ++c;
+                    grid.forEachCandidate( i, [&]( const int j, const bool within ) {
+                        slots( first + ( c < capacity ? c : capacity - 1 ) ) = j;
+                        c += within;
                     } );
                     count( i ) = static_cast<int>( c );
                     if ( static_cast<int>( c ) > m )
                         m = static_cast<int>( c );
                 },
                 Kokkos::Max<int>( most ) );
-            if ( most <= _row_capacity )
+            // A full row may have had its last slot overwritten by a later candidate: full is too small.
+            if ( most < _row_capacity )
                 break;
             growRows( most );
         }
@@ -347,12 +376,15 @@ class NeighborSearch
 
     int _dim;
     double _radius;
+    int _m;
     double _lo[3];
     int _ncell[3];
     int _block_end[3];
     int _nblocks = 1;
     int _reach[stencil_width * stencil_width];
     int _row_capacity = 0;
+    bool _fixed_tail = false;
+    int _tail_built_for = -1; // the particle count the fixed blocks' cells were built for, or -1
     int_view _cell_offsets, _cell_cursor, _cell_of, _cell_particles, _row_count, _row_slots;
 };
 

@@ -68,8 +68,8 @@ class Solver : public SolverBase
         , _op_velocity( makeOperator( c.weight, c.dim, c.l0, c.velocity_radius ) )
         , _op_pressure( makeOperator( c.weight, c.dim, c.l0, c.pressure_radius ) )
         , _search_velocity( domainBox( c ), c.dim,
-                            ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0 )
-        , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0 )
+                            ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0, c.l0 )
+        , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0, c.l0 )
         , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
         , _spare( initial.size() )
         , _x_ref( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::reference_position" ),
@@ -89,8 +89,9 @@ class Solver : public SolverBase
         if ( c.pressure_solver == PressureSolver::AmgPcg )
             _hypre = std::make_unique<HyprePCG>( c.cg_tolerance, c.cg_max_iterations, c.dim == 2 ? 0.25 : 0.5 );
         const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
-        _search_velocity.setBlocks( blocks );
-        _search_pressure.setBlocks( blocks );
+        // Walls and dummies never move: their cells are built once.
+        _search_velocity.setBlocks( blocks, true );
+        _search_pressure.setBlocks( blocks, true );
         // A speed no dam break reaches: ten times the free-fall speed from the tank's height.
         double g = 0.0;
         for ( int d = 0; d < 3; ++d )
