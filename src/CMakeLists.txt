@@ -32,7 +32,8 @@ add_library(kmps
   kmps/Solver.cpp
   kmps/SolverSerial.cpp
   kmps/SolverOpenMP.cpp
-  kmps/SolverCuda.cpp)
+  kmps/SolverCuda.cpp
+  kmps/surface/Surface.cpp)
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kmps PUBLIC kmps_case kmps_hypre Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5)
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

@@ -8,6 +8,7 @@ add_executable(kmps_tests
   test_operators.cpp
   test_ppe.cpp
   test_runs.cpp
+  test_surface.cpp
   test_cli.cpp)
 target_link_libraries(kmps_tests PRIVATE kmps GTest::gtest Eigen3::Eigen)
 target_compile_definitions(kmps_tests PRIVATE KMPS_CASES_DIR="${PROJECT_SOURCE_DIR}/cases"

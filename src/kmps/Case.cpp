@@ -446,6 +446,10 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     c.front_gap = in.number( "output.front_gap", c.front_gap );
     c.column_width = in.quantity( "output.column_width", length_units, "length", 0.0 );
     c.front_band = in.quantity( "output.front_band", length_units, "length", 0.0 );
+    c.surface = in.boolean( "output.surface", c.surface );
+    c.surface_spacing = in.quantity( "output.surface_spacing", length_units, "length", c.l0 / ( dim == 3 ? 2.0 : 4.0 ) );
+    c.surface_radius = in.quantity( "output.surface_radius", length_units, "length", 2.0 * c.l0 );
+    c.surface_level = in.number( "output.surface_level", c.surface_level );
     const std::size_t nprobe = in.arraySize( "output.probe" );
     for ( std::size_t k = 0; k < nprobe; ++k )
     {
@@ -524,6 +528,15 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         in.error( "output.front_band", "must not be negative (0: the whole width)" );
     else if ( c.front_band > 0.0 && dim != 3 )
         in.error( "output.front_band", "only a 3D case has a mid-plane" );
+    if ( in.has( "output.surface_spacing" ) )
+        positive( "output.surface_spacing", c.surface_spacing, "m" );
+    if ( in.has( "output.surface_radius" ) )
+        positive( "output.surface_radius", c.surface_radius, "m" );
+    if ( c.surface_radius > 0.0 && c.surface_spacing > c.surface_radius )
+        in.error( "output.surface_spacing", "must not exceed output.surface_radius (" +
+                                                withUnit( c.surface_radius, "m" ) + ")" );
+    if ( !( c.surface_level > 0.0 && c.surface_level < 1.0 ) )
+        in.error( "output.surface_level", "must lie in (0, 1): the colour field is 1 inside the water" );
     if ( in.has( "tank.size" ) )
         for ( int d = 0; d < dim; ++d )
             if ( !( c.tank_size[d] > 0.0 ) )
@@ -619,7 +632,11 @@ std::string resolvedCaseToml( const Case& c )
                         { "progress_interval", c.progress_interval },
                         { "front_gap", c.front_gap },
                         { "column_width", withUnit( c.column_width, "m" ) },
-                        { "front_band", withUnit( c.front_band, "m" ) } };
+                        { "front_band", withUnit( c.front_band, "m" ) },
+                        { "surface", c.surface },
+                        { "surface_spacing", withUnit( c.surface_spacing, "m" ) },
+                        { "surface_radius", withUnit( c.surface_radius, "m" ) },
+                        { "surface_level", c.surface_level } };
     output.insert( "probe", probes );
     t.insert( "output", output );
     std::ostringstream os;

@@ -104,6 +104,12 @@ struct Case
     double front_gap = 2.0; // in l0: a fluid particle further than this ahead of the body is a splash
     double front_band = 0.0; // 3D: the front is taken within this distance of the mid-plane y = W/2 [m]; 0: all
     double column_width = 0.0; // a, for the dimensionless front Z = z/a and time T = t sqrt(2g/a); 0: none
+    // The free surface in every frame (kmps/surface): the iso-surface c = level of the colour field on a grid of
+    // this spacing (default l0/2 in 3D, l0/4 in 2D) with a kernel of this radius (default 2 l0).
+    bool surface = true;
+    double surface_spacing = 0.0; // [m]
+    double surface_radius = 0.0;  // [m]
+    double surface_level = 0.5;
 };
 
 // An input error: one message naming the key and what is wrong with it.
