@@ -33,9 +33,13 @@ add_library(kmps
   kmps/SolverSerial.cpp
   kmps/SolverOpenMP.cpp
   kmps/SolverCuda.cpp
-  kmps/surface/Surface.cpp)
+  kmps/surface/Surface.cpp
+  kmps/render/Image.cpp
+  kmps/render/MeshExport.cpp
+  kmps/render/Render.cpp)
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(kmps PUBLIC kmps_case kmps_hypre Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5)
+find_package(ZLIB REQUIRED)
+target_link_libraries(kmps PUBLIC kmps_case kmps_hypre Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 ZLIB::ZLIB)
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 add_executable(kmps_cli app/main.cpp)

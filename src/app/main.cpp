@@ -6,6 +6,7 @@
 #include <kmps/KokkosCompat.hpp>
 #include <kmps/Run.hpp>
 #include <kmps/Solver.hpp>
+#include <kmps/render/Render.hpp>
 
 #include <Kokkos_Core.hpp>
 
@@ -26,6 +27,7 @@ usage:
                      [--steps N]
   kmps bench CASE.toml [--steps N] [--warmup M] [--repeat R] [--json FILE] [--set KEY=VALUE ...] [--backend ...]
   kmps compare RUN_A RUN_B [--tolerance TOL]
+  kmps render RUN_DIR [--frame K | --time T | --all] [--size WxH] [--out DIR] [--movie] [--export-only]
   kmps --help | --version
 
 run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5, DIR/kmps.xdmf (open it in
@@ -42,12 +44,19 @@ bench     runs a case with no output files, every stage fenced and timed, and pr
           iterations, particle-steps/s, wall seconds per simulated second, the CG's bandwidth next to a STREAM
           triad measured in the same run, and memory. Each repeat starts from t = 0; figures are medians.
             --steps N (20)  --warmup M (5)  --repeat R (3)  --json FILE (the figures as JSON)
+render    draws PNGs of a run's frames into DIR (default RUN_DIR/render), the last frame unless one of
+          --frame K (0, 1, ...), --time T (the nearest frame, in s) or --all; --size WxH (1280x720).
+          3D: the free surface rendered by POV-Ray (Debian package povray) in DIR/scene.pov, an editable scene
+          (camera, lights, glass tank, refracting water) written once and then kept; 2D: the particles coloured by
+          pressure with a colour bar, the time and the free surface line. Beside each PNG: surface_NNNNN.ply
+          (binary PLY) and, in 3D, surface_NNNNN.inc (a POV-Ray mesh2). --movie (with --all) also writes
+          DIR/movie.mp4 by ffmpeg (Debian package ffmpeg); --export-only writes the PLY and POV-Ray files alone.
 compare   matches the particles of two runs (directories: their last frames; or two frame files) by id and
           prints max and L2 differences of position, velocity and pressure; exit code 1 when the largest
           relative difference exceeds --tolerance (default 1e-10).
 
 Kokkos options (--kokkos-threads=N on Kokkos 3, --kokkos-num-threads=N on 4, ...) are passed to Kokkos.
-exit codes: 0 success, 1 compare above tolerance, 2 bad input, 3 blow-up.
+exit codes: 0 success, 1 compare above tolerance, 2 bad input, 3 blow-up, 4 povray or ffmpeg missing or failed.
 )";
 
 int fail( const std::string& message )
@@ -129,11 +138,47 @@ int main( int argc, char* argv[] )
         }
     }
 
+    if ( args[0] == "render" )
+    {
+        kmps::render::RenderOptions options;
+        if ( const auto why = kmps::render::parseRenderArgs( { args.begin() + 1, args.end() }, options );
+             !why.empty() )
+            return fail( why );
+        int code = 0;
+        try
+        {
+            if ( const auto why = kmps::render::checkRender( options, code ); !why.empty() )
+            {
+                std::fprintf( stderr, "kmps: %s\n", why.c_str() );
+                return code;
+            }
+        }
+        catch ( const std::exception& e )
+        {
+            return fail( e.what() );
+        }
+        // Kokkos only for frames written without a surface (computed on the host).
+        int kargc = static_cast<int>( kokkos_args.size() );
+        Kokkos::initialize( kargc, kokkos_args.data() );
+        try
+        {
+            code = kmps::render::renderRun( options );
+        }
+        catch ( const std::exception& e )
+        {
+            std::fprintf( stderr, "kmps: render: %s\n", e.what() );
+            code = 1;
+        }
+        Kokkos::finalize();
+        return code;
+    }
+
     if ( args[0] != "run" && args[0] != "bench" )
-        return fail( "unknown command '" + args[0] + "' (use run, bench or compare; see kmps --help)" );
+        return fail( "unknown command '" + args[0] + "' (use run, bench, compare or render; see kmps --help)" );
     const bool bench = args[0] == "bench";
 
     kmps::RunOptions options;
+    options.program = argv[0];
     kmps::BenchOptions bench_options;
     int steps = 0;
     std::vector<std::string> overrides;

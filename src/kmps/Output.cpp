@@ -41,7 +41,8 @@ std::vector<T> readDataset( const hid_t file, const std::string& path, const cha
     hsize_t dims[2] = { 0, 1 };
     H5Sget_simple_extent_dims( space, dims, nullptr );
     std::vector<T> data( dims[0] * cols );
-    check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
+    if ( !data.empty() )
+        check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
     H5Sclose( space );
     H5Dclose( set );
     return data;
@@ -71,7 +72,8 @@ T readAttribute( const hid_t file, const std::string& path, const char* name, co
 
 } // namespace
 
-void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step )
+void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step,
+                 const SurfaceMesh* surface )
 {
     // Written under a temporary name and renamed, so that a frame file is either whole or absent.
     const std::string tmp = path + ".part";
@@ -88,6 +90,21 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
     writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
     writeAttribute( file, "step", H5T_NATIVE_LONG, step );
     writeAttribute( file, "dimension", H5T_NATIVE_INT, h.dim );
+    if ( surface )
+    {
+        const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+        if ( group < 0 )
+            throw std::runtime_error( "HDF5: cannot create group surface in " + tmp );
+        const hsize_t nv = surface->numVertices(), nc = surface->numCells();
+        writeDataset( group, "vertices", H5T_NATIVE_DOUBLE, surface->vertices.data(), nv, 3 );
+        writeDataset( group, "normals", H5T_NATIVE_DOUBLE, surface->normals.data(), nv, 3 );
+        writeDataset( group, surface->dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32, surface->cells.data(), nc,
+                      surface->nodesPerCell() );
+        writeAttribute( group, "level", H5T_NATIVE_DOUBLE, surface->level );
+        writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, surface->spacing );
+        writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, surface->radius );
+        H5Gclose( group );
+    }
     check( H5Fclose( file ), "closing " + tmp );
     if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
         throw std::runtime_error( "cannot rename " + tmp + " to " + path );
@@ -110,13 +127,47 @@ Frame readFrame( const std::string& path )
     f.time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
     f.step = readAttribute<long>( file, path, "step", H5T_NATIVE_LONG );
     f.particles.dim = readAttribute<int>( file, path, "dimension", H5T_NATIVE_INT );
+    if ( H5Lexists( file, "surface", H5P_DEFAULT ) > 0 )
+    {
+        const hid_t group = H5Gopen2( file, "surface", H5P_DEFAULT );
+        const std::string where = path + ":/surface";
+        SurfaceMesh& m = f.surface;
+        m.dim = f.particles.dim;
+        m.vertices = readDataset<double>( group, where, "vertices", H5T_NATIVE_DOUBLE, 3 );
+        m.normals = readDataset<double>( group, where, "normals", H5T_NATIVE_DOUBLE, 3 );
+        m.cells = readDataset<int>( group, where, m.dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32,
+                                    m.nodesPerCell() );
+        m.level = readAttribute<double>( group, where, "level", H5T_NATIVE_DOUBLE );
+        m.spacing = readAttribute<double>( group, where, "spacing", H5T_NATIVE_DOUBLE );
+        m.radius = readAttribute<double>( group, where, "radius", H5T_NATIVE_DOUBLE );
+        H5Gclose( group );
+        f.has_surface = true;
+    }
     H5Fclose( file );
     return f;
 }
 
-void XdmfIndex::add( const std::string& relative_h5, const double time, const int n )
+double readFrameTime( const std::string& path )
 {
-    _entries.push_back( { relative_h5, time, n } );
+    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
+    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
+    if ( file < 0 )
+        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    const double time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
+    H5Fclose( file );
+    return time;
+}
+
+void XdmfIndex::add( const std::string& relative_h5, const double time, const int n, const SurfaceMesh* surface )
+{
+    Entry entry{ relative_h5, time, n };
+    if ( surface )
+    {
+        entry.dim = surface->dim;
+        entry.surface_vertices = surface->numVertices();
+        entry.surface_cells = surface->numCells();
+    }
+    _entries.push_back( entry );
     const std::string tmp = _path + ".part";
     {
         std::ofstream out( tmp );
@@ -131,8 +182,9 @@ void XdmfIndex::add( const std::string& relative_h5, const double time, const in
             };
             char time[32];
             std::snprintf( time, sizeof time, "%.9g", e.time );
-            out << "   <Grid Name=\"particles\" GridType=\"Uniform\">\n"
+            out << "   <Grid Name=\"frame\" GridType=\"Collection\" CollectionType=\"Spatial\">\n"
                 << "    <Time Value=\"" << time << "\"/>\n"
+                << "   <Grid Name=\"particles\" GridType=\"Uniform\">\n"
                 // One vertex cell per particle; rows are ordered by id and ids are 0..N-1, so `id` is the
                 // connectivity (without it ParaView reads the points but draws nothing).
                 << "    <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << N
@@ -150,6 +202,23 @@ void XdmfIndex::add( const std::string& relative_h5, const double time, const in
                 << "    <Attribute Name=\"id\" AttributeType=\"Scalar\" Center=\"Node\">"
                 << item( "id", N, "Int", 8 ) << "</Attribute>\n"
                 << "   </Grid>\n";
+            // An empty surface (no fluid above the level) is left out rather than written as a grid of zero cells.
+            if ( e.surface_cells > 0 )
+            {
+                const std::string V = std::to_string( e.surface_vertices ), C = std::to_string( e.surface_cells );
+                const bool three = e.dim == 3;
+                out << "   <Grid Name=\"surface\" GridType=\"Uniform\">\n"
+                    << "    <Topology TopologyType=\"" << ( three ? "Triangle" : "Polyline\" NodesPerElement=\"2" )
+                    << "\" NumberOfElements=\"" << C << "\">"
+                    << item( three ? "surface/triangles" : "surface/segments", C + ( three ? " 3" : " 2" ), "Int", 4 )
+                    << "</Topology>\n"
+                    << "    <Geometry GeometryType=\"XYZ\">" << item( "surface/vertices", V + " 3", "Float", 8 )
+                    << "</Geometry>\n"
+                    << "    <Attribute Name=\"normal\" AttributeType=\"Vector\" Center=\"Node\">"
+                    << item( "surface/normals", V + " 3", "Float", 8 ) << "</Attribute>\n"
+                    << "   </Grid>\n";
+            }
+            out << "   </Grid>\n";
         }
         out << "  </Grid>\n </Domain>\n</Xdmf>\n";
     }

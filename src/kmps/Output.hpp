@@ -2,6 +2,7 @@
 // Writers: one HDF5 file per output time, an XDMF index so that ParaView opens the whole run, and CSV series.
 // They read the particle state on the host and never reach back into the solver.
 #include <kmps/Particles.hpp>
+#include <kmps/surface/Mesh.hpp>
 
 #include <fstream>
 #include <string>
@@ -15,12 +16,19 @@ struct Frame
     HostParticles particles;
     double time = 0.0;
     long step = 0;
+    bool has_surface = false;
+    SurfaceMesh surface;
 };
 
 // Datasets: position (N x 3), velocity (N x 3), pressure, number_density (N), type (int32), id (int64);
-// attributes time [s], step, dimension. Rows are ordered by id.
-void writeFrame( const std::string& path, const HostParticles& h, double time, long step );
+// attributes time [s], step, dimension. Rows are ordered by id. With a surface, the group /surface holds
+// vertices (V x 3), normals (V x 3) and triangles (T x 3, 3D) or segments (S x 2, 2D) as int32 vertex indices
+// from 0, with attributes level, spacing [m] and radius [m].
+void writeFrame( const std::string& path, const HostParticles& h, double time, long step,
+                 const SurfaceMesh* surface = nullptr );
 Frame readFrame( const std::string& path );
+// The time attribute of a frame file alone [s].
+double readFrameTime( const std::string& path );
 
 class XdmfIndex
 {
@@ -30,8 +38,9 @@ class XdmfIndex
     {
     }
     // Adds a frame (its path relative to the XDMF file) and rewrites the index, so that it is valid even if the
-    // run stops later.
-    void add( const std::string& relative_h5, double time, int n );
+    // run stops later. Each time is a spatial collection of the particles and, where the frame has a non-empty
+    // one, the surface (triangles in 3D, a polyline of segments in 2D), so that ParaView shows both.
+    void add( const std::string& relative_h5, double time, int n, const SurfaceMesh* surface = nullptr );
 
   private:
     struct Entry
@@ -39,6 +48,9 @@ class XdmfIndex
         std::string file;
         double time;
         int n;
+        int dim = 3;
+        int surface_vertices = 0;
+        int surface_cells = 0;
     };
     std::string _path;
     std::vector<Entry> _entries;

@@ -2,6 +2,7 @@
 #include <kmps/Output.hpp>
 #include <kmps/Run.hpp>
 #include <kmps/Solver.hpp>
+#include <kmps/surface/Surface.hpp>
 
 #include <Kokkos_Core.hpp>
 
@@ -55,12 +56,25 @@ int runCase( const Case& c, const RunOptions& options )
                  initial.size(), nfluid, initial.size() - nfluid, options.backend.c_str() );
 
     XdmfIndex xdmf( ( dir / "kmps.xdmf" ).string() );
+    // The surface is computed by the writer from the snapshot it writes, on the run's backend.
+    std::unique_ptr<SurfaceExtractor> surface;
+    if ( c.surface )
+        surface = createSurfaceExtractor( options.backend, surfaceParams( c ) );
+    double surface_seconds = 0.0;
     int frame_count = 0;
     auto writeOutput = [&]( const long step ) {
         char name[64];
         std::snprintf( name, sizeof name, "frames/frame_%05d.h5", frame_count++ );
-        writeFrame( ( dir / name ).string(), solver->snapshot(), solver->time(), step );
-        xdmf.add( name, solver->time(), solver->numParticles() );
+        const HostParticles h = solver->snapshot();
+        SurfaceMesh mesh;
+        if ( surface )
+        {
+            const auto start = std::chrono::steady_clock::now();
+            mesh = surface->extract( h );
+            surface_seconds += std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
+        }
+        writeFrame( ( dir / name ).string(), h, solver->time(), step, surface ? &mesh : nullptr );
+        xdmf.add( name, solver->time(), solver->numParticles(), surface ? &mesh : nullptr );
     };
 
     std::vector<std::string> probe_columns{ "step", "t" };
@@ -148,6 +162,13 @@ int runCase( const Case& c, const RunOptions& options )
                  "particle-steps/s; output in %s\n",
                  step, solver->time(), wall, step ? double( cg_total ) / step : 0.0,
                  step ? step * double( solver->numParticles() ) / wall : 0.0, dir.string().c_str() );
+    if ( surface )
+        std::printf( "kmps: free surface in every frame: %.3f s for %d frames (%.1f ms per frame)\n", surface_seconds,
+                     frame_count, 1.0e3 * surface_seconds / frame_count );
+    std::printf( "kmps: to look at it: open %s in ParaView (particles%s), or draw PNGs with\n"
+                 "      %s render %s   (into %s)\n",
+                 ( dir / "kmps.xdmf" ).string().c_str(), surface ? " and the free surface" : "",
+                 options.program.c_str(), dir.string().c_str(), ( dir / "render" ).string().c_str() );
     return 0;
 }
 

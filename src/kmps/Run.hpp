@@ -13,6 +13,7 @@ struct RunOptions
     std::string output_dir;
     std::string backend;
     bool overwrite = false;
+    std::string program = "kmps"; // as invoked, for the closing message
 };
 
 // Refuses (with the reason) an output directory that holds an earlier run, unless overwrite; "" when usable.
