@@ -10,9 +10,11 @@ cd "$top"
 what=${1:-build}
 [ $# -gt 0 ] && shift
 
-# 1. System packages (Debian names), installed only when missing.
+# 1. System packages (Debian names), installed only when missing. povray, ffmpeg and paraview serve kmps render and
+# the pictures tests (about 2 minutes to install on a fresh machine, measured).
 packages=(g++ cmake ninja-build git ca-certificates xz-utils patch libhdf5-dev hdf5-tools libeigen3-dev
-          libtomlplusplus-dev libgtest-dev libhypre-dev python3 python3-numpy python3-matplotlib python3-h5py)
+          libtomlplusplus-dev libgtest-dev libhypre-dev python3 python3-numpy python3-matplotlib python3-h5py
+          zlib1g-dev povray ffmpeg paraview)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

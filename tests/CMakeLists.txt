@@ -65,3 +65,28 @@ endif()
 add_test(NAME bench_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/bench_smoke.sh $<TARGET_FILE:kmps_cli>
                                   ${PROJECT_SOURCE_DIR}/cases ${validation_out}/bench_smoke)
 set_tests_properties(bench_smoke PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;OMP_PROC_BIND=false;PATH=/usr/bin:$ENV{PATH}")
+
+# Pictures: the free surface in the XDMF as ParaView reads it, and kmps render (3D by POV-Ray, 2D drawn here, the
+# movie by ffmpeg). cmake/bootstrap.sh installs povray, ffmpeg and paraview; where pvpython is missing the ParaView
+# test is replaced by one that fails and says so, rather than left out.
+set(pictures_out ${PROJECT_BINARY_DIR}/validation/pictures)
+set(pictures ${CMAKE_CURRENT_SOURCE_DIR}/validation/pictures.sh)
+add_test(NAME pictures_runs COMMAND ${pictures} runs $<TARGET_FILE:kmps_cli> ${PROJECT_SOURCE_DIR}/cases ${pictures_out})
+add_test(NAME pictures_render COMMAND ${pictures} render $<TARGET_FILE:kmps_cli> ${pictures_out} ${KMPS_PYTHON})
+add_test(NAME pictures_xdmf
+         COMMAND ${KMPS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/check_xdmf.py ${pictures_out}/3d ${pictures_out}/2d)
+find_program(KMPS_PVPYTHON pvpython)
+if(KMPS_PVPYTHON)
+  add_test(NAME pictures_xdmf_paraview
+           COMMAND ${KMPS_PVPYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/check_xdmf.py --paraview ${pictures_out}/3d
+                   ${pictures_out}/2d)
+else()
+  message(WARNING "kmps: pvpython not found (Debian: paraview); the test pictures_xdmf_paraview fails until it is")
+  add_test(NAME pictures_xdmf_paraview COMMAND sh -c
+           "echo 'pvpython not found: install Debian paraview (cmake/bootstrap.sh does) and re-run cmake' >&2; exit 1")
+endif()
+set_tests_properties(pictures_runs PROPERTIES FIXTURES_SETUP pictures)
+set_tests_properties(pictures_render pictures_xdmf pictures_xdmf_paraview PROPERTIES FIXTURES_REQUIRED pictures)
+set_tests_properties(pictures_runs pictures_render pictures_xdmf pictures_xdmf_paraview PROPERTIES
+                     LABELS "validation;pictures" PROCESSORS 2
+                     ENVIRONMENT "OMP_NUM_THREADS=2;OMP_PROC_BIND=false")

@@ -28,6 +28,7 @@ usage:
   kmps bench CASE.toml [--steps N] [--warmup M] [--repeat R] [--json FILE] [--set KEY=VALUE ...] [--backend ...]
   kmps compare RUN_A RUN_B [--tolerance TOL]
   kmps render RUN_DIR [--frame K | --time T | --all] [--size WxH] [--out DIR] [--movie] [--export-only]
+                      [--remesh]
   kmps --help | --version
 
 run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5, DIR/kmps.xdmf (open it in
@@ -50,7 +51,8 @@ render    draws PNGs of a run's frames into DIR (default RUN_DIR/render), the la
           (camera, lights, glass tank, refracting water) written once and then kept; 2D: the particles coloured by
           pressure with a colour bar, the time and the free surface line. Beside each PNG: surface_NNNNN.ply
           (binary PLY) and, in 3D, surface_NNNNN.inc (a POV-Ray mesh2). --movie (with --all) also writes
-          DIR/movie.mp4 by ffmpeg (Debian package ffmpeg); --export-only writes the PLY and POV-Ray files alone.
+          DIR/movie.mp4 by ffmpeg (Debian package ffmpeg); --export-only writes the PLY and POV-Ray files alone;
+          --remesh computes the surface again from the frame's particles (timed, best of 3).
 compare   matches the particles of two runs (directories: their last frames; or two frame files) by id and
           prints max and L2 differences of position, velocity and pressure; exit code 1 when the largest
           relative difference exceeds --tolerance (default 1e-10).

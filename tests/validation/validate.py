@@ -19,7 +19,16 @@ import os
 import subprocess
 import sys
 
-import numpy as np
+# numpy, h5py and matplotlib are Debian's python3-numpy, python3-h5py and python3-matplotlib: an interpreter
+# without them (a pyenv or conda python3 first on PATH) gets told what to do instead of a traceback.
+try:
+    import h5py  # noqa: F401 (used by the checks that read frames)
+    import matplotlib  # noqa: F401
+    import numpy as np
+except ImportError as missing:
+    sys.exit("validate.py: %s with %s. Run it with Debian's interpreter, /usr/bin/python3 %s ..., or install "
+             "python3-numpy python3-h5py python3-matplotlib (apt-get install)." % (missing, sys.executable,
+                                                                                    sys.argv[0]))
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TOP = os.path.dirname(os.path.dirname(HERE))

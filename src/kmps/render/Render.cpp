@@ -200,7 +200,8 @@ void draw2D( const Frame& f, const Case& c, const int width, const int height, c
         img.fillRect( bx + bar_w, y, bx + bar_w + 3 * scale, y + std::max( 1, scale / 2 ), black );
         img.text( bx + bar_w + 4 * scale, y - 3 * scale, fixed( pmax * k / 4 / 1000.0, 1 ), scale, black );
     }
-    img.text( bx - 2 * scale, by0 - 2 * title + 2 * scale, "p [kPa]", scale, black );
+    img.text( std::min( bx - 2 * scale, width - 1 - Image::textWidth( "p [kPa]", scale ) ), by0 - 2 * title + 2 * scale,
+              "p [kPa]", scale, black );
     img.text( margin, margin, "t = " + fixed( f.time, 3 ) + " s", scale + 1, black );
     img.writePng( path );
 }
@@ -261,6 +262,8 @@ std::string parseRenderArgs( const std::vector<std::string>& args, RenderOptions
             o.movie = true;
         else if ( a == "--export-only" )
             o.export_only = true;
+        else if ( a == "--remesh" )
+            o.remesh = true;
         else if ( a.rfind( "--", 0 ) == 0 )
             return "render: unknown option '" + a + "' (see kmps --help)";
         else if ( o.run_dir.empty() )
@@ -381,13 +384,32 @@ int renderRun( const RenderOptions& o )
     for ( const int k : o.frames )
     {
         Frame f = readFrame( o.frame_files[k] );
-        if ( !f.has_surface )
+        if ( !f.has_surface || o.remesh )
         {
-            // A run written with output.surface = false: the surface from the frame's particles, on the host.
+            // A run written with output.surface = false, or --remesh: the surface from the frame's particles, on
+            // the first enabled backend (Kokkos' default threads).
             if ( !extractor )
-                extractor = createSurfaceExtractor( enabledBackends().back(), surfaceParams( c ) );
-            f.surface = extractor->extract( f.particles );
+                extractor = createSurfaceExtractor( enabledBackends().front(), surfaceParams( c ) );
+            double best = 1e300;
+            SurfaceTimes parts;
+            for ( int repeat = 0; repeat < ( o.remesh ? 3 : 1 ); ++repeat )
+            {
+                const auto start = std::chrono::steady_clock::now();
+                f.surface = extractor->extract( f.particles );
+                const double seconds =
+                    std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
+                if ( seconds < best )
+                {
+                    best = seconds;
+                    parts = extractor->lastTimes();
+                }
+            }
             f.has_surface = true;
+            std::printf( "kmps render: frame %d surface on %s: %d grid nodes (spacing %.4g m, radius %.4g m), %d "
+                         "vertices, %d %s in %.3f s (upload %.3f, colour field %.3f, marching %.3f; best of %d)\n",
+                         k, enabledBackends().front().c_str(), parts.nodes, c.surface_spacing, c.surface_radius,
+                         f.surface.numVertices(), f.surface.numCells(), c.dim == 3 ? "triangles" : "segments", best,
+                         parts.upload, parts.field, parts.march, o.remesh ? 3 : 1 );
         }
         const std::string png = ( out / frameName( "frame_", k, ".png" ) ).string();
         writePly( ( out / frameName( "surface_", k, ".ply" ) ).string(), f.surface, f.time );

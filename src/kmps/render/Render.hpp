@@ -25,6 +25,7 @@ struct RenderOptions
     int height = 720;
     bool movie = false;
     bool export_only = false; // PLY and POV-Ray mesh files only, no pictures
+    bool remesh = false;      // the surface computed again from the frame's particles, timed (best of 3)
     // Filled in by check(): the frames to render (indices into the run's frames) and the run's frame files.
     std::vector<int> frames;
     std::vector<std::string> frame_files;
