@@ -29,7 +29,9 @@ if(KMPS_ARCH_NATIVE AND NOT Kokkos_ENABLE_CUDA)
   include(CheckCXXCompilerFlag)
   check_cxx_compiler_flag(-march=native KMPS_HAVE_MARCH_NATIVE)
   if(KMPS_HAVE_MARCH_NATIVE)
-    add_compile_options(-march=native)
+    # Without contraction: a*b+c stays two roundings whether or not a loop is vectorized, so that the Serial and
+    # OpenMP backends (and the vectorized and plain rows) agree to the bit.
+    add_compile_options(-march=native -ffp-contract=off)
   endif()
 endif()
 

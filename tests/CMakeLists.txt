@@ -14,6 +14,9 @@ target_link_libraries(kmps_tests PRIVATE kmps GTest::gtest Eigen3::Eigen)
 target_compile_definitions(kmps_tests PRIVATE KMPS_CASES_DIR="${PROJECT_SOURCE_DIR}/cases"
                                               KMPS_EXE="$<TARGET_FILE:kmps_cli>")
 target_compile_options(kmps_tests PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+# Eigen's AVX-512 conjugate gradient (the reference solver) trips GCC 12's -Wmaybe-uninitialized inside the
+# compiler's own intrinsics header under -march=native: a false positive, in code that is not ours.
+set_source_files_properties(test_ppe.cpp PROPERTIES COMPILE_OPTIONS $<$<CXX_COMPILER_ID:GNU>:-Wno-maybe-uninitialized>)
 
 # Each backend is its own ctest entry; OpenMP runs at 1 and 2 threads. Host-only tests (no backend in the name)
 # run once.

@@ -73,10 +73,10 @@ PY
   # No povray on PATH: the package to install, exit 4.
   mkdir -p "$out/empty-path"
   expect 4 "install the Debian package povray" env PATH="$out/empty-path" "$kmps" render "$out/3d" --out "$out/nopov"
-  # A broken scene: povray's own error, exit 4.
+  # A broken scene: povray's own error, exit 4 (its "Parse Error" line wraps at 80 columns with the path).
   mkdir -p "$out/broken"
   echo "sphere { <0, 0, 0> 1 pigment { rgb <1, 0, 0> }" >"$out/broken/scene.pov"
-  expect 4 "Parse Error" "$kmps" render "$out/3d" --out "$out/broken" --size 64x36
+  expect 4 "Cannot parse input" "$kmps" render "$out/3d" --out "$out/broken" --size 64x36
   # The movie of the 2D run.
   "$kmps" render "$out/2d" --all --movie --size 320x180 --out "$out/movie" >/dev/null
   [ -s "$out/movie/movie.mp4" ] || { echo "no movie.mp4" >&2; exit 1; }
