@@ -25,6 +25,7 @@ endif()
 
 add_library(kmps
   kmps/Bench.cpp
+  kmps/Checkpoint.cpp
   kmps/Compare.cpp
   kmps/Geometry.cpp
   kmps/Output.cpp

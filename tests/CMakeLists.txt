@@ -69,6 +69,11 @@ add_test(NAME bench_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/bench_s
                                   ${PROJECT_SOURCE_DIR}/cases ${validation_out}/bench_smoke)
 set_tests_properties(bench_smoke PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;OMP_PROC_BIND=false;PATH=/usr/bin:$ENV{PATH}")
 
+# Checkpoint and restart: exact continuation, what a restart refuses, SIGINT/SIGTERM/SIGKILL, unwritable output.
+add_test(NAME restart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/restart.sh $<TARGET_FILE:kmps_cli>
+                              ${PROJECT_SOURCE_DIR}/cases ${validation_out}/restart ${KMPS_PYTHON})
+set_tests_properties(restart PROPERTIES PROCESSORS 2 ENVIRONMENT "OMP_PROC_BIND=false")
+
 # Pictures: the free surface in the XDMF as ParaView reads it, and kmps render (3D by POV-Ray, 2D drawn here, the
 # movie by ffmpeg). cmake/bootstrap.sh installs povray, ffmpeg and paraview; where pvpython is missing the ParaView
 # test is replaced by one that fails and says so, rather than left out.

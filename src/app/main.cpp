@@ -2,6 +2,7 @@
 // before anything is written.
 #include <kmps/Bench.hpp>
 #include <kmps/Case.hpp>
+#include <kmps/Checkpoint.hpp>
 #include <kmps/Compare.hpp>
 #include <kmps/KokkosCompat.hpp>
 #include <kmps/Run.hpp>
@@ -14,6 +15,7 @@
 #include <cstring>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -25,6 +27,7 @@ const char* const usage = R"(kmps - free-surface incompressible flow by MPS (Kak
 usage:
   kmps run CASE.toml [--output-dir DIR] [--set KEY=VALUE ...] [--backend serial|openmp|cuda] [--overwrite]
                      [--steps N]
+  kmps run --restart RUN_DIR [--output-dir NEW_DIR] [--steps N] [--set KEY=VALUE ...] [--backend ...]
   kmps bench CASE.toml [--steps N] [--warmup M] [--repeat R] [--json FILE] [--set KEY=VALUE ...] [--backend ...]
   kmps compare RUN_A RUN_B [--tolerance TOL]
   kmps render RUN_DIR [--frame K | --time T | --all] [--size WxH] [--out DIR] [--movie] [--export-only]
@@ -40,6 +43,12 @@ run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5,
             --overwrite        replace an earlier run in DIR (refused otherwise)
             --steps N          stop after N steps (or at time.end, whichever comes first); the last step is
                                written as a frame
+            --restart RUN_DIR  go on from RUN_DIR's latest checkpoint (every run writes RUN_DIR/checkpoint.h5
+                               when it ends, also on SIGINT/SIGTERM, and RUN_DIR/checkpoints/ every
+                               output.checkpoint_interval): appended to RUN_DIR (rows and frames after the
+                               checkpoint dropped, the XDMF one series), or into --output-dir NEW_DIR. --set may
+                               change time.end, time.max_steps and output.* only. Same backend and thread count:
+                               the same bits as a run that never stopped.
 bench     runs a case with no output files, every stage fenced and timed, and prints ms per step by stage
           (neighbor search, number density, PPE assembly, CG, gradient + correction, prediction, reorder), CG
           iterations, particle-steps/s, wall seconds per simulated second, the CG's bandwidth next to a STREAM
@@ -203,7 +212,7 @@ int main( int argc, char* argv[] )
             (void)flag;
             return &args[++i];
         };
-        const bool run_flag = !bench && ( a == "--output-dir" );
+        const bool run_flag = !bench && ( a == "--output-dir" || a == "--restart" );
         const bool bench_flag = bench && ( a == "--warmup" || a == "--repeat" || a == "--json" );
         if ( run_flag || bench_flag || a == "--set" || a == "--backend" || a == "--steps" )
         {
@@ -212,6 +221,8 @@ int main( int argc, char* argv[] )
                 return fail( a + " needs a value" );
             if ( a == "--output-dir" )
                 options.output_dir = *v;
+            else if ( a == "--restart" )
+                options.restart_dir = *v;
             else if ( a == "--set" )
                 overrides.push_back( *v );
             else if ( a == "--backend" )
@@ -234,20 +245,56 @@ int main( int argc, char* argv[] )
         else
             return fail( args[0] + " takes one case file; '" + a + "' is a second" );
     }
+    // A restart takes its case from the checkpoint; --set may change only what is written, not the motion.
+    std::unique_ptr<kmps::Checkpoint> from;
+    if ( !options.restart_dir.empty() )
+    {
+        if ( !options.case_path.empty() )
+            return fail( "--restart takes the case from the checkpoint; drop '" + options.case_path + "'" );
+        for ( const auto& o : overrides )
+        {
+            const std::string key = o.substr( 0, o.find( '=' ) );
+            if ( !kmps::restartMayChange( key ) )
+                return fail( "--set " + key + ": a restart cannot change it (it would not continue the same run); "
+                             "it may change time.end, time.max_steps and the output.* keys of what is written" );
+        }
+        if ( !std::filesystem::is_directory( options.restart_dir ) )
+            return fail( "--restart: '" + options.restart_dir + "' is not a directory" );
+        const std::string path = kmps::latestCheckpoint( options.restart_dir );
+        if ( path.empty() )
+            return fail( "--restart: no readable checkpoint in '" + options.restart_dir +
+                         "' (every run writes checkpoint.h5 when it ends, and checkpoints/ every "
+                         "output.checkpoint_interval)" );
+        try
+        {
+            from = std::make_unique<kmps::Checkpoint>( kmps::readCheckpoint( path ) );
+        }
+        catch ( const std::exception& e )
+        {
+            return fail( e.what() );
+        }
+        options.case_path = path;
+        if ( options.output_dir.empty() )
+            options.output_dir = options.restart_dir;
+    }
     if ( options.case_path.empty() )
         return fail( args[0] + " needs a case file (see kmps --help)" );
-    if ( !std::filesystem::is_regular_file( options.case_path ) )
+    if ( !from && !std::filesystem::is_regular_file( options.case_path ) )
         return fail( "case file '" + options.case_path + "' not found" );
 
     kmps::Case c;
     try
     {
-        c = kmps::readCase( options.case_path, overrides );
+        c = from ? kmps::readCaseText( from->case_toml, options.case_path + ":case", overrides )
+                 : kmps::readCase( options.case_path, overrides );
     }
     catch ( const kmps::CaseError& e )
     {
         return fail( e.what() );
     }
+    if ( from && !( from->state.time < c.end_time * ( 1.0 - 1.0e-12 ) ) && steps == 0 )
+        return fail( "--restart: the checkpoint is at t = " + std::to_string( from->state.time ) +
+                     " s, the end time; give a later one with --set time.end='\"T s\"'" );
     if ( !bench_options.json.empty() )
     {
         const auto parent = std::filesystem::path( bench_options.json ).parent_path();
@@ -255,14 +302,17 @@ int main( int argc, char* argv[] )
             return fail( "--json: directory '" + parent.string() + "' does not exist" );
     }
     if ( steps > 0 && !bench )
-        c.max_steps = steps;
+        options.steps = steps;
     if ( steps > 0 && bench )
         bench_options.steps = steps;
     if ( !bench )
     {
         if ( options.output_dir.empty() )
             options.output_dir = "output/" + std::filesystem::path( options.case_path ).stem().string();
-        if ( const auto why = kmps::checkOutputDir( options.output_dir, options.overwrite ); !why.empty() )
+        const bool continues = from && std::filesystem::exists( options.output_dir ) &&
+                               std::filesystem::equivalent( options.output_dir, options.restart_dir );
+        if ( const auto why = kmps::checkOutputDir( options.output_dir, options.overwrite || continues );
+             !why.empty() )
             return fail( why );
     }
     const auto enabled = kmps::enabledBackends();
@@ -283,6 +333,11 @@ int main( int argc, char* argv[] )
         }
     }
 
+    // Last of the checks, as it creates the (empty) output directory.
+    if ( !bench )
+        if ( const auto why = kmps::checkWritable( options.output_dir ); !why.empty() )
+            return fail( why );
+
     int kargc = static_cast<int>( kokkos_args.size() );
     Kokkos::initialize( kargc, kokkos_args.data() );
     int code = 0;
@@ -295,7 +350,7 @@ int main( int argc, char* argv[] )
             code = kmps::benchCase( c, bench_options );
         }
         else
-            code = kmps::runCase( c, options );
+            code = kmps::runCase( c, options, from.get() );
     }
     catch ( const std::exception& e )
     {

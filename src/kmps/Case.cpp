@@ -330,10 +330,16 @@ const char* cgKernelsName( const CGKernels kind )
 
 Case readCase( const std::string& path, const std::vector<std::string>& overrides )
 {
+    return readCaseText( std::nullopt, path, overrides );
+}
+
+Case readCaseText( const std::optional<std::string>& text, const std::string& path,
+                   const std::vector<std::string>& overrides )
+{
     toml::table root;
     try
     {
-        root = toml::parse_file( path );
+        root = text ? toml::parse( *text, path ) : toml::parse_file( path );
     }
     catch ( const toml::parse_error& e )
     {
@@ -443,6 +449,7 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
 
     c.output_interval = in.quantity( "output.interval", time_units, "time", std::nullopt );
     c.progress_interval = in.integer( "output.progress_interval", c.progress_interval );
+    c.checkpoint_interval = in.quantity( "output.checkpoint_interval", time_units, "time", 10.0 * c.output_interval );
     c.front_gap = in.number( "output.front_gap", c.front_gap );
     c.column_width = in.quantity( "output.column_width", length_units, "length", 0.0 );
     c.front_band = in.quantity( "output.front_band", length_units, "length", 0.0 );
@@ -497,6 +504,8 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         positive( "time.dt_max", c.dt_max, "s" );
     if ( in.has( "output.interval" ) )
         positive( "output.interval", c.output_interval, "s" );
+    if ( !( c.checkpoint_interval >= 0.0 && std::isfinite( c.checkpoint_interval ) ) )
+        in.error( "output.checkpoint_interval", "must be a time of 0 s (none) or more" );
     positive( "method.velocity_radius", c.velocity_radius, "l0" );
     positive( "method.pressure_radius", c.pressure_radius, "l0" );
     within( "method.beta", c.beta, 0.0, 1.0 );
@@ -629,6 +638,7 @@ std::string resolvedCaseToml( const Case& c )
     for ( const auto& p : c.probes )
         probes.push_back( toml::table{ { "name", p.name }, { "position", vec( p.position, "m" ) } } );
     toml::table output{ { "interval", withUnit( c.output_interval, "s" ) },
+                        { "checkpoint_interval", withUnit( c.checkpoint_interval, "s" ) },
                         { "progress_interval", c.progress_interval },
                         { "front_gap", c.front_gap },
                         { "column_width", withUnit( c.column_width, "m" ) },

@@ -3,6 +3,7 @@
 #include <kmps/WeightKind.hpp>
 
 #include <array>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -99,6 +100,9 @@ struct Case
 
     // [output]
     double output_interval = 0.0;
+    // A checkpoint into checkpoints/ every this much simulated time (the two latest are kept; 0: none), besides
+    // the one every run writes when it ends. Default: ten output intervals.
+    double checkpoint_interval = 0.0;
     int progress_interval = 50;
     std::vector<Probe> probes;
     double front_gap = 2.0; // in l0: a fluid particle further than this ahead of the body is a splash
@@ -122,6 +126,9 @@ class CaseError : public std::runtime_error
 // Reads and validates a case file as a whole; `overrides` are "key=value" pairs (TOML values, dotted keys)
 // applied before validation. Throws CaseError with every problem found, one per line.
 Case readCase( const std::string& path, const std::vector<std::string>& overrides = {} );
+// The same from the text of a case file (a checkpoint's), `path` naming it in messages; without text, the file.
+Case readCaseText( const std::optional<std::string>& text, const std::string& path,
+                   const std::vector<std::string>& overrides = {} );
 
 // The fully resolved case as TOML, in SI units, to be written beside the output.
 std::string resolvedCaseToml( const Case& c );

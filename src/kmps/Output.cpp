@@ -1,76 +1,16 @@
 #include <kmps/Output.hpp>
 
-#include <hdf5.h>
+#include <kmps/impl/Hdf5.hpp>
 
 #include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
 #include <stdexcept>
 
 namespace kmps
 {
-namespace
-{
-
-void check( const herr_t status, const std::string& what )
-{
-    if ( status < 0 )
-        throw std::runtime_error( "HDF5: " + what + " failed" );
-}
-
-template <class T>
-void writeDataset( const hid_t file, const char* name, const hid_t type, const T* data, const hsize_t rows,
-                   const hsize_t cols )
-{
-    const hsize_t dims[2] = { rows, cols };
-    const hid_t space = H5Screate_simple( cols > 1 ? 2 : 1, dims, nullptr );
-    const hid_t set = H5Dcreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-    if ( set < 0 )
-        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
-    check( H5Dwrite( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data ), std::string( "writing " ) + name );
-    H5Dclose( set );
-    H5Sclose( space );
-}
-
-template <class T>
-std::vector<T> readDataset( const hid_t file, const std::string& path, const char* name, const hid_t type,
-                            const hsize_t cols )
-{
-    const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
-    if ( set < 0 )
-        throw std::runtime_error( path + ": no dataset '" + name + "'" );
-    const hid_t space = H5Dget_space( set );
-    hsize_t dims[2] = { 0, 1 };
-    H5Sget_simple_extent_dims( space, dims, nullptr );
-    std::vector<T> data( dims[0] * cols );
-    if ( !data.empty() )
-        check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
-    H5Sclose( space );
-    H5Dclose( set );
-    return data;
-}
-
-template <class T>
-void writeAttribute( const hid_t file, const char* name, const hid_t type, const T value )
-{
-    const hid_t space = H5Screate( H5S_SCALAR );
-    const hid_t attr = H5Acreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT );
-    check( H5Awrite( attr, type, &value ), std::string( "writing attribute " ) + name );
-    H5Aclose( attr );
-    H5Sclose( space );
-}
-
-template <class T>
-T readAttribute( const hid_t file, const std::string& path, const char* name, const hid_t type )
-{
-    T value{};
-    const hid_t attr = H5Aopen( file, name, H5P_DEFAULT );
-    if ( attr < 0 )
-        throw std::runtime_error( path + ": no attribute '" + name + "'" );
-    check( H5Aread( attr, type, &value ), path + ": reading attribute " + name );
-    H5Aclose( attr );
-    return value;
-}
-
-} // namespace
+using namespace hdf5;
 
 void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step,
                  const SurfaceMesh* surface )
@@ -80,32 +20,45 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
     const hid_t file = H5Fcreate( tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT );
     if ( file < 0 )
         throw std::runtime_error( "HDF5: cannot create " + tmp );
-    const hsize_t n = h.size();
-    writeDataset( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), n, 3 );
-    writeDataset( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), n, 3 );
-    writeDataset( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), n, 1 );
-    writeDataset( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), n, 1 );
-    writeDataset( file, "type", H5T_NATIVE_INT32, h.type.data(), n, 1 );
-    writeDataset( file, "id", H5T_NATIVE_INT64, h.id.data(), n, 1 );
-    writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
-    writeAttribute( file, "step", H5T_NATIVE_LONG, step );
-    writeAttribute( file, "dimension", H5T_NATIVE_INT, h.dim );
-    if ( surface )
+    try
     {
-        const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-        if ( group < 0 )
-            throw std::runtime_error( "HDF5: cannot create group surface in " + tmp );
-        const hsize_t nv = surface->numVertices(), nc = surface->numCells();
-        writeDataset( group, "vertices", H5T_NATIVE_DOUBLE, surface->vertices.data(), nv, 3 );
-        writeDataset( group, "normals", H5T_NATIVE_DOUBLE, surface->normals.data(), nv, 3 );
-        writeDataset( group, surface->dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32, surface->cells.data(), nc,
-                      surface->nodesPerCell() );
-        writeAttribute( group, "level", H5T_NATIVE_DOUBLE, surface->level );
-        writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, surface->spacing );
-        writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, surface->radius );
-        H5Gclose( group );
+        const hsize_t n = h.size();
+        writeDataset( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), n, 3 );
+        writeDataset( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), n, 3 );
+        writeDataset( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), n, 1 );
+        writeDataset( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), n, 1 );
+        writeDataset( file, "type", H5T_NATIVE_INT32, h.type.data(), n, 1 );
+        writeDataset( file, "id", H5T_NATIVE_INT64, h.id.data(), n, 1 );
+        writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
+        writeAttribute( file, "step", H5T_NATIVE_LONG, step );
+        writeAttribute( file, "dimension", H5T_NATIVE_INT, h.dim );
+        if ( surface )
+        {
+            const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+            if ( group < 0 )
+                throw std::runtime_error( "HDF5: cannot create group surface in " + tmp );
+            const hsize_t nv = surface->numVertices(), nc = surface->numCells();
+            writeDataset( group, "vertices", H5T_NATIVE_DOUBLE, surface->vertices.data(), nv, 3 );
+            writeDataset( group, "normals", H5T_NATIVE_DOUBLE, surface->normals.data(), nv, 3 );
+            writeDataset( group, surface->dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32, surface->cells.data(), nc,
+                          surface->nodesPerCell() );
+            writeAttribute( group, "level", H5T_NATIVE_DOUBLE, surface->level );
+            writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, surface->spacing );
+            writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, surface->radius );
+            H5Gclose( group );
+        }
     }
-    check( H5Fclose( file ), "closing " + tmp );
+    catch ( ... )
+    {
+        H5Fclose( file );
+        std::remove( tmp.c_str() );
+        throw;
+    }
+    if ( H5Fclose( file ) < 0 )
+    {
+        std::remove( tmp.c_str() );
+        throw std::runtime_error( "cannot write frame " + tmp + " (disk full?)" );
+    }
     if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
         throw std::runtime_error( "cannot rename " + tmp + " to " + path );
 }
@@ -156,6 +109,51 @@ double readFrameTime( const std::string& path )
     const double time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
     H5Fclose( file );
     return time;
+}
+
+FrameSummary readFrameSummary( const std::string& path )
+{
+    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
+    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
+    if ( file < 0 )
+        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    auto rows = [&]( const char* name ) {
+        const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
+        if ( set < 0 )
+            throw std::runtime_error( path + ": no dataset '" + name + "'" );
+        const hid_t space = H5Dget_space( set );
+        hsize_t dims[2] = { 0, 1 };
+        H5Sget_simple_extent_dims( space, dims, nullptr );
+        H5Sclose( space );
+        H5Dclose( set );
+        return static_cast<int>( dims[0] );
+    };
+    FrameSummary f;
+    try
+    {
+        f.time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
+        f.step = readAttribute<long>( file, path, "step", H5T_NATIVE_LONG );
+        f.dim = readAttribute<int>( file, path, "dimension", H5T_NATIVE_INT );
+        f.n = rows( "id" );
+        if ( H5Lexists( file, "surface", H5P_DEFAULT ) > 0 )
+        {
+            f.has_surface = true;
+            f.surface_vertices = rows( "surface/vertices" );
+            f.surface_cells = rows( f.dim == 3 ? "surface/triangles" : "surface/segments" );
+        }
+    }
+    catch ( ... )
+    {
+        H5Fclose( file );
+        throw;
+    }
+    H5Fclose( file );
+    return f;
+}
+
+void XdmfIndex::addExisting( const std::string& relative_h5, const FrameSummary& f )
+{
+    _entries.push_back( Entry{ relative_h5, f.time, f.n, f.dim, f.surface_vertices, f.surface_cells } );
 }
 
 void XdmfIndex::add( const std::string& relative_h5, const double time, const int n, const SurfaceMesh* surface )
@@ -222,17 +220,45 @@ void XdmfIndex::add( const std::string& relative_h5, const double time, const in
         }
         out << "  </Grid>\n </Domain>\n</Xdmf>\n";
     }
-    std::rename( tmp.c_str(), _path.c_str() );
+    if ( std::rename( tmp.c_str(), _path.c_str() ) != 0 )
+        throw std::runtime_error( "cannot write " + _path );
 }
 
-CsvWriter::CsvWriter( const std::string& path, const std::vector<std::string>& columns )
-    : _out( path )
+CsvWriter::CsvWriter( const std::string& path, const std::vector<std::string>& columns, const long after_step )
 {
+    std::string header;
+    for ( std::size_t k = 0; k < columns.size(); ++k )
+        header += ( k ? "," : "" ) + columns[k];
+    std::vector<std::string> kept;
+    if ( after_step >= 0 )
+    {
+        std::ifstream in( path );
+        std::string text( ( std::istreambuf_iterator<char>( in ) ), std::istreambuf_iterator<char>() );
+        std::size_t begin = 0;
+        bool first = true;
+        for ( std::size_t end; ( end = text.find( '\n', begin ) ) != std::string::npos; begin = end + 1 )
+        {
+            const std::string line = text.substr( begin, end - begin );
+            if ( !first && std::strtod( line.c_str(), nullptr ) <= static_cast<double>( after_step ) )
+                kept.push_back( line );
+            first = false;
+        }
+    }
+    const std::string tmp = path + ".part";
+    {
+        std::ofstream out( tmp );
+        out << header << "\n";
+        for ( const auto& line : kept )
+            out << line << "\n";
+        if ( !out )
+            throw std::runtime_error( "cannot write " + tmp );
+    }
+    if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
+        throw std::runtime_error( "cannot rename " + tmp + " to " + path );
+    _path = path;
+    _out.open( path, std::ios::app );
     if ( !_out )
         throw std::runtime_error( "cannot write " + path );
-    for ( std::size_t k = 0; k < columns.size(); ++k )
-        _out << ( k ? "," : "" ) << columns[k];
-    _out << "\n";
     _out.precision( 12 );
 }
 
@@ -242,6 +268,8 @@ void CsvWriter::row( const std::vector<double>& values )
         _out << ( k ? "," : "" ) << values[k];
     _out << "\n";
     _out.flush();
+    if ( !_out )
+        throw std::runtime_error( "cannot write " + _path + " (disk full?)" );
 }
 
 } // namespace kmps

@@ -30,6 +30,18 @@ Frame readFrame( const std::string& path );
 // The time attribute of a frame file alone [s].
 double readFrameTime( const std::string& path );
 
+// What the XDMF index says of a frame, read without its arrays.
+struct FrameSummary
+{
+    double time = 0.0;
+    long step = 0;
+    int n = 0;
+    int dim = 3;
+    int surface_vertices = 0, surface_cells = 0;
+    bool has_surface = false;
+};
+FrameSummary readFrameSummary( const std::string& path );
+
 class XdmfIndex
 {
   public:
@@ -41,6 +53,8 @@ class XdmfIndex
     // run stops later. Each time is a spatial collection of the particles and, where the frame has a non-empty
     // one, the surface (triangles in 3D, a polyline of segments in 2D), so that ParaView shows both.
     void add( const std::string& relative_h5, double time, int n, const SurfaceMesh* surface = nullptr );
+    // A frame already written (a run continued from a checkpoint): listed at the next add().
+    void addExisting( const std::string& relative_h5, const FrameSummary& f );
 
   private:
     struct Entry
@@ -56,14 +70,16 @@ class XdmfIndex
     std::vector<Entry> _entries;
 };
 
-// A CSV file with a header line, flushed row by row.
+// A CSV file with a header line, flushed row by row. With `after_step` >= 0 an existing file is continued: its
+// rows of later steps (the first column) are dropped, also a last line cut short by a killed run.
 class CsvWriter
 {
   public:
-    CsvWriter( const std::string& path, const std::vector<std::string>& columns );
+    CsvWriter( const std::string& path, const std::vector<std::string>& columns, long after_step = -1 );
     void row( const std::vector<double>& values );
 
   private:
+    std::string _path;
     std::ofstream _out;
 };
 

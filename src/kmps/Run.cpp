@@ -6,7 +6,9 @@
 
 #include <Kokkos_Core.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -19,7 +21,8 @@ namespace fs = std::filesystem;
 
 namespace
 {
-const char* const run_markers[] = { "case.resolved.toml", "kmps.xdmf", "frames", "steps.csv" };
+const char* const run_markers[] = { "case.resolved.toml", "kmps.xdmf", "frames", "steps.csv", "checkpoint.h5",
+                                    "checkpoints" };
 }
 
 std::string checkOutputDir( const std::string& dir, const bool overwrite )
@@ -35,10 +38,83 @@ std::string checkOutputDir( const std::string& dir, const bool overwrite )
     return "";
 }
 
-int runCase( const Case& c, const RunOptions& options )
+bool restartMayChange( const std::string& key )
+{
+    static const char* const keys[] = { "time.end",           "time.max_steps",          "output.interval",
+                                        "output.checkpoint_interval", "output.progress_interval", "output.surface",
+                                        "output.surface_spacing",     "output.surface_radius",    "output.surface_level" };
+    for ( const char* k : keys )
+        if ( key == k )
+            return true;
+    return false;
+}
+
+namespace
+{
+
+// SIGINT and SIGTERM ask the step loop to stop after the step under way; a second one stops at once.
+volatile std::sig_atomic_t stop_signal = 0;
+
+void onStopSignal( const int signal )
+{
+    stop_signal = signal;
+    std::signal( signal, SIG_DFL );
+}
+
+// The frames a continued run keeps: those of its first `frames` whose step is not past the checkpoint's. Later
+// ones (written after the checkpoint, before the run was killed) are removed.
+std::vector<std::pair<std::string, FrameSummary>> keptFrames( const fs::path& dir, const Checkpoint& from )
+{
+    std::vector<std::pair<std::string, FrameSummary>> kept;
+    if ( !fs::is_directory( dir / "frames" ) )
+        return kept;
+    std::vector<fs::path> files;
+    for ( const auto& e : fs::directory_iterator( dir / "frames" ) )
+        files.push_back( e.path() );
+    std::sort( files.begin(), files.end() );
+    for ( const auto& f : files )
+    {
+        const std::string name = f.filename().string();
+        int k = -1;
+        if ( f.extension() == ".h5" && std::sscanf( name.c_str(), "frame_%d.h5", &k ) == 1 && k < from.frames )
+        {
+            const FrameSummary summary = readFrameSummary( f.string() );
+            if ( summary.step <= from.state.step )
+            {
+                kept.emplace_back( "frames/" + name, summary );
+                continue;
+            }
+        }
+        fs::remove( f ); // a later frame, or a partial one (.part)
+    }
+    return kept;
+}
+
+} // namespace
+
+std::string checkWritable( const std::string& dir )
+{
+    std::error_code ec;
+    fs::create_directories( dir, ec );
+    if ( ec )
+        return "output directory '" + dir + "' cannot be created: " + ec.message();
+    const fs::path probe = fs::path( dir ) / ".kmps-write-test";
+    {
+        std::ofstream out( probe );
+        out << "kmps\n";
+        if ( !out.flush() )
+            return "output directory '" + dir + "' is not writable";
+    }
+    fs::remove( probe, ec );
+    return "";
+}
+
+int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
 {
     const fs::path dir( options.output_dir );
-    if ( options.overwrite )
+    const bool append = from && fs::exists( dir / "case.resolved.toml" ) &&
+                        fs::equivalent( dir, fs::path( options.restart_dir ) );
+    if ( options.overwrite && !append )
         for ( const char* marker : run_markers )
             fs::remove_all( dir / marker );
     fs::create_directories( dir / "frames" );
@@ -52,16 +128,35 @@ int runCase( const Case& c, const RunOptions& options )
     for ( int t : initial.type )
         nfluid += t == Fluid;
     auto solver = createSolver( options.backend, c, initial );
-    std::printf( "kmps: %s, %dD, %d particles (%d fluid, %d wall and dummy), backend %s\n", c.title.c_str(), c.dim,
-                 initial.size(), nfluid, initial.size() - nfluid, options.backend.c_str() );
+    const int threads = Kokkos::DefaultHostExecutionSpace().concurrency();
+    if ( from )
+    {
+        solver->restore( from->state );
+        if ( from->backend != options.backend || from->threads != threads )
+            std::printf( "kmps: note: the checkpoint was written by %s on %d threads, this run is %s on %d: it goes "
+                         "on from the same state, but not to the same bits\n",
+                         from->backend.c_str(), from->threads, options.backend.c_str(), threads );
+    }
+    std::printf( "kmps: %s, %dD, %d particles (%d fluid, %d wall and dummy), backend %s%s\n", c.title.c_str(), c.dim,
+                 initial.size(), nfluid, initial.size() - nfluid, options.backend.c_str(),
+                 from ? ( ", continued from step " + std::to_string( from->state.step ) + " (t = " +
+                          std::to_string( from->state.time ) + " s)" )
+                            .c_str()
+                      : "" );
 
     XdmfIndex xdmf( ( dir / "kmps.xdmf" ).string() );
+    int frame_count = 0;
+    if ( append )
+        for ( const auto& [name, summary] : keptFrames( dir, *from ) )
+        {
+            xdmf.addExisting( name, summary );
+            ++frame_count;
+        }
     // The surface is computed by the writer from the snapshot it writes, on the run's backend.
     std::unique_ptr<SurfaceExtractor> surface;
     if ( c.surface )
         surface = createSurfaceExtractor( options.backend, surfaceParams( c ) );
     double surface_seconds = 0.0;
-    int frame_count = 0;
     auto writeOutput = [&]( const long step ) {
         char name[64];
         std::snprintf( name, sizeof name, "frames/frame_%05d.h5", frame_count++ );
@@ -83,10 +178,14 @@ int runCase( const Case& c, const RunOptions& options )
         probe_columns.push_back( p.name + "_average" );
         probe_columns.push_back( p.name + "_particle" );
     }
+    // A continued run keeps the rows up to its checkpoint's step and appends after them.
+    const long kept_rows = append ? from->state.step : -1;
     CsvWriter steps( ( dir / "steps.csv" ).string(),
-                     { "step", "t", "dt", "u_max", "cg_iterations", "cg_residual", "cg_converged", "unknowns" } );
-    CsvWriter fronts( ( dir / "front.csv" ).string(), { "step", "t", "T", "x_max", "x_connected", "Z", "Z_connected" } );
-    CsvWriter probes( ( dir / "probes.csv" ).string(), probe_columns );
+                     { "step", "t", "dt", "u_max", "cg_iterations", "cg_residual", "cg_converged", "unknowns" },
+                     kept_rows );
+    CsvWriter fronts( ( dir / "front.csv" ).string(), { "step", "t", "T", "x_max", "x_connected", "Z", "Z_connected" },
+                      kept_rows );
+    CsvWriter probes( ( dir / "probes.csv" ).string(), probe_columns, kept_rows );
 
     double g = 0.0;
     for ( double gd : c.gravity )
@@ -110,13 +209,49 @@ int runCase( const Case& c, const RunOptions& options )
         probes.row( row );
     };
 
-    writeOutput( 0 );
-    record( 0 );
-    double next_output = c.output_interval;
+    // Checkpoints: DIR/checkpoint.h5 when the run ends, and every checkpoint_interval into DIR/checkpoints/,
+    // of which the two latest are kept.
+    double next_output = from ? from->next_output : c.output_interval;
+    auto checkpoint = [&]( const fs::path& path ) {
+        Checkpoint k;
+        k.state = solver->state();
+        k.case_toml = resolvedCaseToml( c );
+        k.frames = frame_count;
+        k.next_output = next_output;
+        k.backend = options.backend;
+        k.threads = threads;
+        writeCheckpoint( path.string(), k );
+    };
+    std::vector<fs::path> periodic;
+    auto periodicCheckpoint = [&]( const long step ) {
+        fs::create_directories( dir / "checkpoints" );
+        char name[64];
+        std::snprintf( name, sizeof name, "checkpoint_%09ld.h5", step );
+        periodic.push_back( dir / "checkpoints" / name );
+        checkpoint( periodic.back() );
+        while ( periodic.size() > 2 )
+        {
+            fs::remove( periodic.front() );
+            periodic.erase( periodic.begin() );
+        }
+    };
+    const double t0 = solver->time();
+    double next_checkpoint = c.checkpoint_interval > 0.0 ? t0 + c.checkpoint_interval : HUGE_VAL;
+
+    const long first_step = from ? from->state.step : 0;
+    if ( !append )
+    {
+        writeOutput( first_step );
+        record( first_step );
+    }
+    stop_signal = 0;
+    std::signal( SIGINT, onStopSignal );
+    std::signal( SIGTERM, onStopSignal );
     const auto start = std::chrono::steady_clock::now();
-    long step = 0, cg_total = 0;
+    long step = first_step, cg_total = 0;
     bool written = true;
-    while ( solver->time() < c.end_time * ( 1.0 - 1.0e-12 ) && ( c.max_steps == 0 || step < c.max_steps ) )
+    while ( solver->time() < c.end_time * ( 1.0 - 1.0e-12 ) && ( c.max_steps == 0 || step < c.max_steps ) &&
+            ( options.steps == 0 || step - first_step < options.steps ) && !stop_signal )
     {
         StepInfo info;
         try
@@ -125,8 +260,11 @@ int runCase( const Case& c, const RunOptions& options )
         }
         catch ( const BlowUp& e )
         {
-            std::fprintf( stderr, "kmps: %s; stopped, the last good frame is frame_%05d.h5\n", e.what(),
-                          frame_count - 1 );
+            std::signal( SIGINT, SIG_DFL );
+            std::signal( SIGTERM, SIG_DFL );
+            std::fprintf( stderr, "kmps: %s; stopped, the last good frame is frame_%05d.h5%s\n", e.what(),
+                          frame_count - 1,
+                          periodic.empty() ? "" : ( ", the last checkpoint " + periodic.back().string() ).c_str() );
             return 3;
         }
         step = info.step;
@@ -140,28 +278,48 @@ int runCase( const Case& c, const RunOptions& options )
         written = false;
         if ( info.time >= next_output * ( 1.0 - 1.0e-12 ) )
         {
-            writeOutput( step );
-            written = true;
             while ( next_output <= info.time * ( 1.0 + 1.0e-12 ) )
                 next_output += c.output_interval;
+            writeOutput( step );
+            written = true;
+        }
+        if ( info.time >= next_checkpoint * ( 1.0 - 1.0e-12 ) )
+        {
+            while ( next_checkpoint <= info.time * ( 1.0 + 1.0e-12 ) )
+                next_checkpoint += c.checkpoint_interval;
+            periodicCheckpoint( step );
         }
         if ( step % c.progress_interval == 0 )
         {
             const double wall = std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
-            const double rate = step * double( solver->numParticles() ) / wall;
-            const double eta = wall / info.time * ( c.end_time - info.time );
+            const double rate = ( step - first_step ) * double( solver->numParticles() ) / wall;
+            const double eta = wall / ( info.time - t0 ) * ( c.end_time - info.time );
             std::printf( "step %7ld  t = %.5f s  dt = %.3e s  CG %4d it (res %.1e)  %.3e particle-steps/s  ETA %.0f s\n",
                          step, info.time, info.dt, info.cg.iterations, info.cg.residual, rate, eta );
             std::fflush( stdout );
         }
     }
+    // The last step is always a frame, and every run ends with a checkpoint to continue from.
     if ( !written )
         writeOutput( step );
+    checkpoint( dir / "checkpoint.h5" );
+    std::signal( SIGINT, SIG_DFL );
+    std::signal( SIGTERM, SIG_DFL );
+    const long taken = step - first_step;
     const double wall = std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
+    if ( stop_signal )
+    {
+        std::fprintf( stderr,
+                      "kmps: stopped by %s after step %ld (t = %.6g s); the last frame is frame_%05d.h5 and the "
+                      "checkpoint %s; go on with: %s run --restart %s\n",
+                      stop_signal == SIGINT ? "SIGINT" : "SIGTERM", step, solver->time(), frame_count - 1,
+                      ( dir / "checkpoint.h5" ).string().c_str(), options.program.c_str(), dir.string().c_str() );
+        return 128 + stop_signal;
+    }
     std::printf( "kmps: done: %ld steps to t = %.4f s in %.2f s wall, %.1f CG iterations per step, %.3e "
                  "particle-steps/s; output in %s\n",
-                 step, solver->time(), wall, step ? double( cg_total ) / step : 0.0,
-                 step ? step * double( solver->numParticles() ) / wall : 0.0, dir.string().c_str() );
+                 taken, solver->time(), wall, taken ? double( cg_total ) / taken : 0.0,
+                 taken ? taken * double( solver->numParticles() ) / wall : 0.0, dir.string().c_str() );
     if ( surface )
         std::printf( "kmps: free surface in every frame: %.3f s for %d frames (%.1f ms per frame)\n", surface_seconds,
                      frame_count, 1.0e3 * surface_seconds / frame_count );
@@ -169,6 +327,8 @@ int runCase( const Case& c, const RunOptions& options )
                  "      %s render %s   (into %s)\n",
                  ( dir / "kmps.xdmf" ).string().c_str(), surface ? " and the free surface" : "",
                  options.program.c_str(), dir.string().c_str(), ( dir / "render" ).string().c_str() );
+    std::printf( "kmps: to go on past t = %.4g s: %s run --restart %s --set time.end='\"T s\"'\n", solver->time(),
+                 options.program.c_str(), dir.string().c_str() );
     return 0;
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // The MPS solver behind a small virtual base, so that the backend is chosen at run time by name.
 #include <kmps/Case.hpp>
+#include <kmps/Checkpoint.hpp>
 #include <kmps/Diagnostics.hpp>
 #include <kmps/Particles.hpp>
 #include <kmps/ScaledCG.hpp>
@@ -70,6 +71,11 @@ class SolverBase
     // The particle state on the host, ordered by id.
     virtual HostParticles snapshot() const = 0;
     virtual Front front() const = 0;
+    // Everything the next step needs (see SolverState), and its way back in: a solver built for the same case
+    // and given a state continues as the run it came from did, to the bit on the same backend and thread count.
+    // restore() throws std::runtime_error if the state is not one of this case's.
+    virtual SolverState state() const = 0;
+    virtual void restore( const SolverState& s ) = 0;
     virtual std::vector<ProbeReading> probes() const = 0;
 
     // Benchmarking: with profiling on, every stage is fenced and timed into stageTimes().

@@ -243,6 +243,81 @@ class Solver : public SolverBase
     int numParticles() const override { return _s.n; }
     HostParticles snapshot() const override { return toHost( _s, _case.dim ); }
 
+    SolverState state() const override
+    {
+        SolverState s;
+        s.dim = _case.dim;
+        s.step = _step;
+        s.time = _time;
+        s.u_max = _u_max;
+        const int n = _s.n;
+        auto copy3 = [n]( const vector_view& v, std::vector<double>& out ) {
+            const auto h = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), v );
+            out.resize( 3 * n );
+            for ( int i = 0; i < n; ++i )
+                for ( int a = 0; a < 3; ++a )
+                    out[3 * i + a] = h( i, a );
+        };
+        auto copy1 = [n]( const auto& v, auto& out ) {
+            const auto h = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), v );
+            out.assign( h.data(), h.data() + n );
+        };
+        copy3( _s.x, s.x );
+        copy3( _s.u, s.u );
+        copy3( _x_ref, s.x_ref );
+        copy1( _s.p, s.p );
+        copy1( _s.density, s.density );
+        copy1( _s.density_prev, s.density_prev );
+        copy1( _s.type, s.type );
+        copy1( _s.id, s.id );
+        return s;
+    }
+
+    void restore( const SolverState& s ) override
+    {
+        const int n = _s.n;
+        if ( s.dim != _case.dim || s.size() != n )
+            throw std::runtime_error( "the checkpoint holds " + std::to_string( s.size() ) + " particles in " +
+                                      std::to_string( s.dim ) + "D; this case has " + std::to_string( n ) +
+                                      " in " + std::to_string( _case.dim ) + "D" );
+        // The fluid may have been renumbered; walls and dummies never are.
+        const auto type = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.type );
+        const auto id = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.id );
+        for ( int i = 0; i < n; ++i )
+            if ( s.type[i] != type( i ) || ( i >= _fluid && s.id[i] != id( i ) ) )
+                throw std::runtime_error( "the checkpoint's particle " + std::to_string( i ) +
+                                          " (id " + std::to_string( s.id[i] ) + ") does not match this case's" );
+        auto put3 = [n]( const std::vector<double>& in, const vector_view& v ) {
+            auto h = Kokkos::create_mirror_view( Kokkos::HostSpace(), v );
+            for ( int i = 0; i < n; ++i )
+                for ( int a = 0; a < 3; ++a )
+                    h( i, a ) = in[3 * i + a];
+            Kokkos::deep_copy( v, h );
+        };
+        auto put1 = [n]( const auto& in, const auto& v ) {
+            auto h = Kokkos::create_mirror_view( Kokkos::HostSpace(), v );
+            for ( int i = 0; i < n; ++i )
+                h( i ) = in[i];
+            Kokkos::deep_copy( v, h );
+        };
+        put3( s.x, _s.x );
+        put3( s.u, _s.u );
+        put3( s.x_ref, _x_ref );
+        put1( s.p, _s.p );
+        put1( s.density, _s.density );
+        put1( s.density_prev, _s.density_prev );
+        put1( s.id, _s.id );
+        _step = s.step;
+        _time = s.time;
+        _u_max = s.u_max;
+        // The lists as the run last built them, at the positions it built them at.
+        ExecutionSpace space;
+        _search_velocity.build( space, _x_ref, _s.n, _fluid, _list_velocity );
+        _search_pressure.build( space, _x_ref, _s.n, _fluid + _walls, _list_pressure );
+        _lists_valid = true;
+        space.fence();
+    }
+
     Front front() const override
     {
         const Box box = domainBox( _case );

@@ -1,0 +1,76 @@
+#pragma once
+// Small HDF5 helpers shared by the frame and checkpoint files: datasets of one or two dimensions, scalar
+// attributes, every failure thrown with what was being done.
+#include <hdf5.h>
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace kmps
+{
+namespace hdf5
+{
+
+inline void check( const herr_t status, const std::string& what )
+{
+    if ( status < 0 )
+        throw std::runtime_error( "HDF5: " + what + " failed" );
+}
+
+template <class T>
+void writeDataset( const hid_t file, const char* name, const hid_t type, const T* data, const hsize_t rows,
+                   const hsize_t cols )
+{
+    const hsize_t dims[2] = { rows, cols };
+    const hid_t space = H5Screate_simple( cols > 1 ? 2 : 1, dims, nullptr );
+    const hid_t set = H5Dcreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+    if ( set < 0 )
+        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
+    check( H5Dwrite( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data ), std::string( "writing " ) + name );
+    H5Dclose( set );
+    H5Sclose( space );
+}
+
+template <class T>
+std::vector<T> readDataset( const hid_t file, const std::string& path, const char* name, const hid_t type,
+                            const hsize_t cols )
+{
+    const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
+    if ( set < 0 )
+        throw std::runtime_error( path + ": no dataset '" + name + "'" );
+    const hid_t space = H5Dget_space( set );
+    hsize_t dims[2] = { 0, 1 };
+    H5Sget_simple_extent_dims( space, dims, nullptr );
+    std::vector<T> data( dims[0] * cols );
+    if ( !data.empty() )
+        check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
+    H5Sclose( space );
+    H5Dclose( set );
+    return data;
+}
+
+template <class T>
+void writeAttribute( const hid_t file, const char* name, const hid_t type, const T value )
+{
+    const hid_t space = H5Screate( H5S_SCALAR );
+    const hid_t attr = H5Acreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT );
+    check( H5Awrite( attr, type, &value ), std::string( "writing attribute " ) + name );
+    H5Aclose( attr );
+    H5Sclose( space );
+}
+
+template <class T>
+T readAttribute( const hid_t file, const std::string& path, const char* name, const hid_t type )
+{
+    T value{};
+    const hid_t attr = H5Aopen( file, name, H5P_DEFAULT );
+    if ( attr < 0 )
+        throw std::runtime_error( path + ": no attribute '" + name + "'" );
+    check( H5Aread( attr, type, &value ), path + ": reading attribute " + name );
+    H5Aclose( attr );
+    return value;
+}
+
+} // namespace hdf5
+} // namespace kmps
