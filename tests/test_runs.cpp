@@ -153,6 +153,93 @@ TYPED_TEST( Runs, BitIdenticalRunToRun )
     EXPECT_EQ( result[0].p, result[1].p );
 }
 
+// A state given back to a solver continues it to the bit (the checkpoint's promise, in memory).
+TYPED_TEST( Runs, StateRestoredContinuesToTheBit )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles initial = generateParticles( c );
+    auto straight = createSolver( test::backendName<TypeParam>(), c, initial );
+    auto split = createSolver( test::backendName<TypeParam>(), c, initial );
+    for ( int k = 0; k < 37; ++k )
+    {
+        straight->step();
+        split->step();
+    }
+    const SolverState s = split->state();
+    auto resumed = createSolver( test::backendName<TypeParam>(), c, initial );
+    resumed->restore( s );
+    for ( int k = 0; k < 23; ++k )
+    {
+        straight->step();
+        resumed->step();
+    }
+    EXPECT_EQ( straight->snapshot().x, resumed->snapshot().x );
+    EXPECT_EQ( straight->snapshot().u, resumed->snapshot().u );
+    EXPECT_EQ( straight->snapshot().p, resumed->snapshot().p );
+    EXPECT_EQ( straight->time(), resumed->time() );
+
+    SolverState other = s;
+    other.type.pop_back();
+    EXPECT_THROW( resumed->restore( other ), std::runtime_error ) << "a state of another case is refused";
+}
+
+// Each kind of failure stops the step it happens in, with the particle ids in the message.
+TYPED_TEST( Runs, BlowUpsAreCaughtInTheirStep )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles initial = generateParticles( c );
+    auto fresh = [&]( const Case& k ) {
+        auto solver = createSolver( test::backendName<TypeParam>(), k, initial );
+        solver->step();
+        return solver;
+    };
+    auto expectBlowUp = [&]( SolverBase& solver, const std::vector<std::string>& words ) {
+        try
+        {
+            solver.step();
+            ADD_FAILURE() << "no blow-up";
+        }
+        catch ( const BlowUp& e )
+        {
+            for ( const auto& w : words )
+                EXPECT_NE( std::string( e.what() ).find( w ), std::string::npos ) << e.what();
+        }
+    };
+    // The first fluid particle (in the solver's order) given a NaN velocity, or put far outside the tank.
+    {
+        auto solver = fresh( c );
+        SolverState s = solver->state();
+        s.u[0] = std::nan( "" );
+        solver->restore( s );
+        expectBlowUp( *solver, { "non-finite", "ids " + std::to_string( s.id[0] ), "step 2" } );
+    }
+    {
+        auto solver = fresh( c );
+        SolverState s = solver->state();
+        s.x[3 * 5] = -10.0;
+        solver->restore( s );
+        expectBlowUp( *solver, { "left the domain", "ids " + std::to_string( s.id[5] ) } );
+    }
+    // A CG capped at one iteration: the third unconverged step in a row is the failure.
+    {
+        const Case k = caseFile( "dam_break_2d.toml",
+                                 { "solver.max_iterations=1", "solver.max_unconverged_steps=3" } );
+        auto solver = fresh( k );
+        EXPECT_NO_THROW( solver->step() );
+        expectBlowUp( *solver, { "steps running", "3 steps" } );
+    }
+    // A speed that makes the CFL step shorter than time.dt_min.
+    {
+        const Case k = caseFile( "dam_break_2d.toml", { "time.dt_min=\"5e-4 s\"" } );
+        auto solver = fresh( k );
+        SolverState s = solver->state();
+        s.u[3 * 7] = 10.0; // C l0 / u = 0.2 * 0.012 / 10 = 2.4e-4 s
+        s.u_max = 10.0;
+        solver->restore( s );
+        expectBlowUp( *solver, { "dt_min", "particle id " + std::to_string( s.id[7] ) } );
+    }
+}
+
 TEST( Frames, HDF5RoundTrip )
 {
     const Case c = caseFile( "dam_break_2d.toml" );

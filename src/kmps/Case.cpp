@@ -396,6 +396,7 @@ Case readCaseText( const std::optional<std::string>& text, const std::string& pa
 
     c.cg_tolerance = in.number( "solver.tolerance", c.cg_tolerance );
     c.cg_max_iterations = in.integer( "solver.max_iterations", c.cg_max_iterations );
+    c.max_unconverged_steps = in.integer( "solver.max_unconverged_steps", c.max_unconverged_steps );
     const std::string method = in.string( "solver.method", std::string( "scg" ) );
     if ( method == "scg" )
         c.pressure_solver = PressureSolver::ScaledCG;
@@ -423,6 +424,7 @@ Case readCaseText( const std::optional<std::string>& text, const std::string& pa
 
     c.end_time = in.quantity( "time.end", time_units, "time", std::nullopt );
     c.dt_max = in.quantity( "time.dt_max", time_units, "time", std::nullopt );
+    c.dt_min = in.quantity( "time.dt_min", time_units, "time", c.dt_max / 1000.0 );
     c.courant = in.number( "time.courant", c.courant );
     c.diffusion_number = in.number( "time.diffusion_number", c.diffusion_number );
     c.max_steps = in.integer( "time.max_steps", c.max_steps );
@@ -502,6 +504,10 @@ Case readCaseText( const std::optional<std::string>& text, const std::string& pa
         positive( "time.end", c.end_time, "s" );
     if ( in.has( "time.dt_max" ) )
         positive( "time.dt_max", c.dt_max, "s" );
+    if ( in.has( "time.dt_max" ) && !( c.dt_min >= 0.0 && c.dt_min < c.dt_max ) )
+        in.error( "time.dt_min", "must be at least 0 s and below time.dt_max" );
+    if ( c.max_unconverged_steps < 1 )
+        in.error( "solver.max_unconverged_steps", "must be at least 1" );
     if ( in.has( "output.interval" ) )
         positive( "output.interval", c.output_interval, "s" );
     if ( !( c.checkpoint_interval >= 0.0 && std::isfinite( c.checkpoint_interval ) ) )
@@ -619,10 +625,12 @@ std::string resolvedCaseToml( const Case& c )
                                      { "neighbor_skin", c.neighbor_skin } } );
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },
                                      { "max_iterations", c.cg_max_iterations },
+                                     { "max_unconverged_steps", c.max_unconverged_steps },
                                      { "method", c.pressure_solver == PressureSolver::ScaledCG ? "scg" : "amg-pcg" },
                                      { "kernels", cgKernelsName( c.cg_kernels ) } } );
     t.insert( "time", toml::table{ { "end", withUnit( c.end_time, "s" ) },
                                    { "dt_max", withUnit( c.dt_max, "s" ) },
+                                   { "dt_min", withUnit( c.dt_min, "s" ) },
                                    { "courant", c.courant },
                                    { "diffusion_number", c.diffusion_number },
                                    { "max_steps", c.max_steps } } );

@@ -80,12 +80,14 @@ struct Case
     // [solver]
     double cg_tolerance = 1.0e-8;
     int cg_max_iterations = 2000;
+    int max_unconverged_steps = 10; // this many consecutive steps whose CG stopped at its cap: a failed run
     CGKernels cg_kernels = CGKernels::Auto;
     PressureSolver pressure_solver = PressureSolver::ScaledCG;
 
     // [time]
     double end_time = 0.0;
     double dt_max = 0.0;
+    double dt_min = 0.0; // a step the CFL condition would make shorter is a blow-up; default dt_max / 1000
     double courant = 0.2;
     double diffusion_number = 0.2;
     int max_steps = 0; // 0: no limit

@@ -294,8 +294,9 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
             const double wall = std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
             const double rate = ( step - first_step ) * double( solver->numParticles() ) / wall;
             const double eta = wall / ( info.time - t0 ) * ( c.end_time - info.time );
-            std::printf( "step %7ld  t = %.5f s  dt = %.3e s  CG %4d it (res %.1e)  %.3e particle-steps/s  ETA %.0f s\n",
-                         step, info.time, info.dt, info.cg.iterations, info.cg.residual, rate, eta );
+            std::printf( "step %7ld  t = %.5f s  dt = %.3e s  CG %4d it (res %.1e%s)  %.3e particle-steps/s  ETA %.0f s\n",
+                         step, info.time, info.dt, info.cg.iterations, info.cg.residual,
+                         info.cg.converged ? "" : ", NOT CONVERGED", rate, eta );
             std::fflush( stdout );
         }
     }

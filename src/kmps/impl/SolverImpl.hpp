@@ -141,6 +141,14 @@ class Solver : public SolverBase
         double dt = std::min( c.dt_max, c.diffusion_number * c.l0 * c.l0 / c.viscosity );
         if ( _u_max > 0.0 )
             dt = std::min( dt, c.courant * c.l0 / _u_max );
+        if ( dt < c.dt_min )
+        {
+            std::ostringstream os;
+            os << "blow-up before step " << _step + 1 << ", t = " << _time << " s: the CFL condition asks for dt = " << dt
+               << " s, below time.dt_min = " << c.dt_min << " s (largest fluid speed " << _u_max << " m/s"
+               << fastestFluid() << ")";
+            throw BlowUp( os.str() );
+        }
 
         // Stages 1-2 at the current positions x^k (the neighbor lists, n^k) were done at the end of the last step,
         // or by the constructor.
@@ -228,15 +236,120 @@ class Solver : public SolverBase
         s.u_max = _u_max;
         s.unknowns = unknowns;
         s.cg = info;
-        if ( !std::isfinite( _u_max ) || _u_max > _u_limit || !std::isfinite( info.residual ) )
+        _unconverged = info.converged ? 0 : _unconverged + 1;
+        checkHealth( space, info );
+        return s;
+    }
+
+    // The failures a run must not go on from, each found in the step it happens and named with the particles
+    // (ids) it concerns: a non-finite position, velocity or pressure; a fluid particle outside the domain; a
+    // runaway speed; a non-finite CG residual; the CG at its cap for solver.max_unconverged_steps steps running.
+    void checkHealth( const ExecutionSpace& space, const SolveInfo& info )
+    {
+        const auto x = _s.x;
+        const auto u = _s.u;
+        const auto p = _s.p;
+        const Box box = domainBox( _case );
+        const double inf = std::numeric_limits<double>::infinity();
+        const double lo0 = box.lo[0], lo1 = box.lo[1], hi0 = box.hi[0], hi1 = box.hi[1];
+        const double lo2 = _case.dim == 3 ? box.lo[2] : -inf, hi2 = _case.dim == 3 ? box.hi[2] : inf;
+        const int fluid = _fluid;
+        int bad = 0;
+        Kokkos::parallel_reduce(
+            "kmps::health", Kokkos::RangePolicy<ExecutionSpace>( space, 0, _fluid + _walls ),
+            KOKKOS_LAMBDA( const int i, int& count ) { count += unhealthy( x, u, p, i, fluid, lo0, lo1, lo2, hi0, hi1, hi2 ); },
+            Kokkos::Sum<int>( bad ) );
+        std::ostringstream os;
+        os << "blow-up at step " << _step << ", t = " << _time << " s: ";
+        if ( bad > 0 )
         {
-            std::ostringstream os;
-            os << "blow-up at step " << _step << ", t = " << _time << " s: largest fluid speed " << _u_max
-               << " m/s (limit " << _u_limit << " m/s), CG residual " << info.residual << " after "
-               << info.iterations << " iterations";
+            const HostParticles h = snapshot();
+            std::vector<std::int64_t> nonfinite, outside;
+            for ( int i = 0; i < h.size(); ++i )
+            {
+                if ( h.type[i] == Dummy )
+                    continue;
+                bool finite = std::isfinite( h.p[i] );
+                for ( int a = 0; a < 3; ++a )
+                    finite = finite && std::isfinite( h.x[3 * i + a] ) && std::isfinite( h.u[3 * i + a] );
+                if ( !finite )
+                    nonfinite.push_back( h.id[i] );
+                else if ( h.type[i] == Fluid )
+                    for ( int a = 0; a < _case.dim; ++a )
+                        if ( h.x[3 * i + a] < box.lo[a] || h.x[3 * i + a] > box.hi[a] )
+                        {
+                            outside.push_back( h.id[i] );
+                            break;
+                        }
+            }
+            if ( !nonfinite.empty() )
+                os << nonfinite.size() << " particles with a non-finite position, velocity or pressure (ids "
+                   << idList( nonfinite ) << ")";
+            if ( !outside.empty() )
+                os << ( nonfinite.empty() ? "" : "; " ) << outside.size()
+                   << " fluid particles left the domain, the tank with its walls and tank.headroom above it (ids "
+                   << idList( outside ) << ")";
             throw BlowUp( os.str() );
         }
-        return s;
+        if ( !std::isfinite( _u_max ) || _u_max > _u_limit || !std::isfinite( info.residual ) )
+        {
+            os << "largest fluid speed " << _u_max << " m/s (limit " << _u_limit << " m/s" << fastestFluid()
+               << "), CG residual " << info.residual << " after " << info.iterations << " iterations";
+            throw BlowUp( os.str() );
+        }
+        if ( _unconverged >= _case.max_unconverged_steps )
+        {
+            os << "the CG stopped at its cap (solver.max_iterations = " << _case.cg_max_iterations
+               << ") without converging for " << _unconverged
+               << " steps running (solver.max_unconverged_steps), last residual " << info.residual;
+            throw BlowUp( os.str() );
+        }
+    }
+
+    KOKKOS_INLINE_FUNCTION
+    static int unhealthy( const vector_view& x, const vector_view& u, const Kokkos::View<double*, memory>& p, const int i,
+                          const int fluid, const double lo0, const double lo1, const double lo2, const double hi0,
+                          const double hi1, const double hi2 )
+    {
+        double sum = p( i );
+        for ( int a = 0; a < 3; ++a )
+            sum += x( i, a ) + u( i, a );
+        if ( sum - sum != 0.0 ) // NaN or inf somewhere
+            return 1;
+        // Outside, or NaN (a comparison with NaN is false)
+        return i < fluid && !( x( i, 0 ) >= lo0 && x( i, 0 ) <= hi0 && x( i, 1 ) >= lo1 && x( i, 1 ) <= hi1 &&
+                               x( i, 2 ) >= lo2 && x( i, 2 ) <= hi2 );
+    }
+
+    static std::string idList( const std::vector<std::int64_t>& ids )
+    {
+        std::ostringstream os;
+        for ( std::size_t k = 0; k < ids.size() && k < 5; ++k )
+            os << ( k ? ", " : "" ) << ids[k];
+        if ( ids.size() > 5 )
+            os << ", ...";
+        return os.str();
+    }
+
+    // ", particle id N" for the fastest fluid particle, or "".
+    std::string fastestFluid() const
+    {
+        const HostParticles h = snapshot();
+        double best = -1.0;
+        std::int64_t id = -1;
+        for ( int i = 0; i < h.size(); ++i )
+        {
+            if ( h.type[i] != Fluid )
+                continue;
+            const double u2 = h.u[3 * i] * h.u[3 * i] + h.u[3 * i + 1] * h.u[3 * i + 1] + h.u[3 * i + 2] * h.u[3 * i + 2];
+            const double v = u2 == u2 ? u2 : 1.0e300;
+            if ( v > best )
+            {
+                best = v;
+                id = h.id[i];
+            }
+        }
+        return id >= 0 ? ", particle id " + std::to_string( id ) : "";
     }
 
     double time() const override { return _time; }
@@ -494,6 +607,7 @@ class Solver : public SolverBase
     double _u_max = 0.0;
     double _u_limit = 0.0;
     long _step = 0;
+    int _unconverged = 0; // consecutive steps whose CG did not converge
     bool _profile = false;
     StageTimes _times;
 };
