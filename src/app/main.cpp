@@ -236,8 +236,6 @@ int main( int argc, char* argv[] )
     }
     if ( options.case_path.empty() )
         return fail( args[0] + " needs a case file (see kmps --help)" );
-    if ( !std::filesystem::is_regular_file( options.case_path ) )
-        return fail( "case file '" + options.case_path + "' not found" );
 
     kmps::Case c;
     try
@@ -282,6 +280,13 @@ int main( int argc, char* argv[] )
             return fail( e.what() );
         }
     }
+
+    // The particle count and the memory it needs, from the geometry, before anything is allocated. The device's
+    // free memory is not known here (Kokkos is not started): pass cudaMemGetInfo's figure as the last argument to
+    // compare the solver's arrays with it.
+    if ( const auto why = kmps::checkMemory( c, options.backend == "cuda", kmps::hostMemoryAvailable() );
+         !why.empty() )
+        return fail( why );
 
     int kargc = static_cast<int>( kokkos_args.size() );
     Kokkos::initialize( kargc, kokkos_args.data() );

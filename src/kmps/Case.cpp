@@ -1,10 +1,18 @@
 #include <kmps/Case.hpp>
+#include <kmps/Format.hpp>
 
 #include <toml++/toml.h>
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <charconv>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <set>
@@ -30,13 +38,6 @@ std::string unitList( const UnitTable& units )
     for ( const auto& [name, factor] : units )
         s += ( s.empty() ? "" : ", " ) + name;
     return s;
-}
-
-std::string withUnit( const double value, const char* unit )
-{
-    char buf[64];
-    std::snprintf( buf, sizeof buf, "%.17g %s", value, unit );
-    return buf;
 }
 
 // Reads typed values out of the TOML tree, remembers which keys it consumed (so that anything left over is
@@ -98,11 +99,17 @@ class Reader
     {
         const bool was_used = _used.count( key ) > 0;
         auto* node = find( key );
+        if ( !node )
+        {
+            if ( !was_used )
+                _used.erase( key );
+            return 0;
+        }
+        if ( auto* array = node->as_array(); array && array->empty() )
+            return 0; // read: an empty array is no unknown key (the caller says whether it may be empty)
         if ( !was_used )
             _used.erase( key );
-        if ( !node )
-            return 0;
-        if ( auto* array = node->as_array() )
+        if ( auto* array = node->as_array(); array && array->is_array_of_tables() )
             return array->size();
         error( key, "must be an array of tables ([[" + key + "]])" );
         return 0;
@@ -126,7 +133,7 @@ class Reader
         if ( node.is_number() )
         {
             error( key, std::string( "missing unit: write the " ) + kind + " as a string with a unit, e.g. \"" +
-                            std::to_string( node.value<double>().value_or( 0.0 ) ) + " " + units.begin()->first +
+                            shortest( node.value<double>().value_or( 0.0 ) ) + " " + units.begin()->first +
                             "\" (units: " + unitList( units ) + ")" );
             return 0.0;
         }
@@ -136,15 +143,24 @@ class Reader
             return 0.0;
         }
         const std::string text = *node.value<std::string>();
-        const char* begin = text.c_str();
-        char* end = nullptr;
-        const double value = std::strtod( begin, &end );
-        if ( end == begin )
+        // A decimal number (std::from_chars: no hexadecimal, no locale), then the unit.
+        const char* begin = text.c_str() + std::min( text.find_first_not_of( ' ' ), text.size() );
+        const char* const last = text.c_str() + text.size();
+        if ( begin < last && *begin == '+' )
+            ++begin;
+        double value = 0.0;
+        const auto [end, ec] = std::from_chars( begin, last, value, std::chars_format::general );
+        if ( ec == std::errc::invalid_argument )
         {
             error( key, "'" + text + "' does not start with a number" );
             return 0.0;
         }
-        std::string unit( end );
+        if ( ec == std::errc::result_out_of_range )
+        {
+            error( key, "'" + text + "': the number is out of the range of a double" );
+            return 0.0;
+        }
+        std::string unit( end, last );
         unit.erase( 0, unit.find_first_not_of( ' ' ) );
         unit.erase( unit.find_last_not_of( ' ' ) + 1 );
         if ( unit.empty() )
@@ -200,7 +216,13 @@ class Reader
             error( key, "must be a number" );
             return fallback;
         }
-        return *node->value<double>();
+        const double v = *node->value<double>();
+        if ( !std::isfinite( v ) )
+        {
+            error( key, "must be a finite number (got " + shortest( v ) + ")" );
+            return fallback;
+        }
+        return v;
     }
 
     int integer( const std::string& key, const int fallback )
@@ -213,7 +235,14 @@ class Reader
             error( key, "must be an integer" );
             return fallback;
         }
-        return static_cast<int>( *node->value<int64_t>() );
+        // A 64-bit TOML integer cast to int would wrap (dimension = 4294967298 read as 2).
+        const int64_t v = *node->value<int64_t>();
+        if ( v < INT_MIN || v > INT_MAX )
+        {
+            error( key, "integer " + std::to_string( v ) + " is out of range" );
+            return fallback;
+        }
+        return static_cast<int>( v );
     }
 
     bool boolean( const std::string& key, const bool fallback )
@@ -256,7 +285,12 @@ class Reader
         {
             const std::string key = prefix + std::string( k.str() );
             if ( auto* sub = node.as_table() )
+            {
+                // An empty table has no key to report: name the table itself ([fluidd] alone).
+                if ( sub->empty() && !_used.count( key ) && !usedUnder( key + "." ) )
+                    error( key, "unknown table" );
                 walk( *sub, key + "." );
+            }
             else if ( auto* array = node.as_array(); array && array->is_array_of_tables() && !array->empty() )
             {
                 for ( std::size_t i = 0; i < array->size(); ++i )
@@ -267,11 +301,81 @@ class Reader
         }
     }
 
+    bool usedUnder( const std::string& prefix ) const
+    {
+        const auto it = _used.lower_bound( prefix );
+        return it != _used.end() && it->compare( 0, prefix.size(), prefix ) == 0;
+    }
+
     toml::table& _root;
     std::string _file;
     std::set<std::string> _used;
     std::vector<std::string> _errors;
 };
+
+// The lattice indices i in [0, inner) along one axis whose centres (i + 1/2) l0 lie strictly inside (lo, hi), as
+// generateParticles (Geometry.cpp) tests them point by point: [first, last). Counted, not enumerated, so that a
+// spacing of 1e-9 m is refused at once; the few steps at the ends reproduce its floating-point comparisons.
+std::pair<double, double> latticeRange( const double lo, const double hi, const double l0, const double inner )
+{
+    auto centre = [&]( const double i ) { return ( i + 0.5 ) * l0; };
+    double first = std::clamp( std::floor( lo / l0 - 0.5 ), 0.0, inner );
+    double last = std::clamp( std::ceil( hi / l0 - 0.5 ), 0.0, inner );
+    if ( inner < 0x1p52 ) // beyond, i + 1 == i: the count is only an estimate there, and refused anyway
+        for ( int k = 0; k < 4; ++k )
+        {
+            if ( first > 0.0 && centre( first - 1.0 ) > lo )
+                first -= 1.0;
+            else if ( first < inner && !( centre( first ) > lo ) )
+                first += 1.0;
+            if ( last > 0.0 && !( centre( last - 1.0 ) < hi ) )
+                last -= 1.0;
+            else if ( last < inner && centre( last ) < hi )
+                last += 1.0;
+        }
+    return { first, std::max( first, last ) };
+}
+
+// Lattice points q != 0 with |q| < radius (in spacings): the neighbours of a particle inside a full lattice.
+double latticeNeighbours( const int dim, const double radius )
+{
+    const int m = static_cast<int>( std::ceil( std::clamp( radius, 0.0, 2.0 * max_radius ) ) );
+    const int mz = dim == 3 ? m : 0;
+    double count = 0.0;
+    for ( int k = -mz; k <= mz; ++k )
+        for ( int j = -m; j <= m; ++j )
+            for ( int i = -m; i <= m; ++i )
+            {
+                const double q2 = double( i * i + j * j + k * k );
+                count += q2 > 0.0 && q2 < radius * radius;
+            }
+    return count;
+}
+
+std::string bytesText( const double bytes )
+{
+    const char* units[] = { "B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB" };
+    double v = bytes;
+    int u = 0;
+    while ( v >= 1024.0 && u < 6 )
+    {
+        v /= 1024.0;
+        ++u;
+    }
+    char buf[64];
+    std::snprintf( buf, sizeof buf, "%.3g %s", v, units[u] );
+    return buf;
+}
+
+std::string countText( const double n )
+{
+    char buf[64];
+    if ( n < 1.0e7 )
+        std::snprintf( buf, sizeof buf, "%.0f", n );
+    else
+        std::snprintf( buf, sizeof buf, "%.3g", n );
+    return buf;
+}
 
 void applyOverride( toml::table& root, const std::string& assignment )
 {
@@ -296,6 +400,9 @@ void applyOverride( toml::table& root, const std::string& assignment )
     std::vector<std::string> parts;
     while ( std::getline( ss, part, '.' ) )
         parts.push_back( part );
+    if ( parts.empty() || key.back() == '.' ||
+         std::any_of( parts.begin(), parts.end(), []( const std::string& p ) { return p.empty(); } ) )
+        throw CaseError( "--set '" + assignment + "': '" + key + "' is not a dotted key such as method.beta" );
     for ( std::size_t i = 0; i + 1 < parts.size(); ++i )
     {
         auto* next = table->get( parts[i] );
@@ -306,6 +413,60 @@ void applyOverride( toml::table& root, const std::string& assignment )
         table = next->as_table();
     }
     table->insert_or_assign( parts.back(), *parsed.get( "v" ) );
+}
+
+// TOML text with every float in its shortest round-trip form (Debian's toml++ 3.3 is built without
+// TOML_FLOAT_CHARCONV and prints 0.97 as 0.96999999999999997): values first, then tables, then arrays of tables.
+void printValue( std::ostream& os, const toml::node& node )
+{
+    if ( auto* f = node.as_floating_point() )
+    {
+        const std::string text = shortest( f->get() );
+        os << text << ( text.find_first_of( ".en" ) == std::string::npos ? ".0" : "" );
+    }
+    else if ( auto* a = node.as_array() )
+    {
+        os << "[ ";
+        for ( std::size_t i = 0; i < a->size(); ++i )
+        {
+            os << ( i ? ", " : "" );
+            printValue( os, *a->get( i ) );
+        }
+        os << " ]";
+    }
+    else
+        node.visit( [&]( const auto& v ) { os << v; } );
+}
+
+void printToml( std::ostream& os, const toml::table& table, const std::string& prefix )
+{
+    auto isTables = []( const toml::node& n ) {
+        return n.is_array() && !n.as_array()->empty() && n.as_array()->is_array_of_tables();
+    };
+    for ( const auto& [key, node] : table )
+        if ( !node.is_table() && !isTables( node ) )
+        {
+            os << key.str() << " = ";
+            printValue( os, node );
+            os << "\n";
+        }
+    for ( const auto& [key, node] : table )
+        if ( node.is_table() )
+        {
+            const std::string name = prefix + std::string( key.str() );
+            os << "\n[" << name << "]\n";
+            printToml( os, *node.as_table(), name + "." );
+        }
+    for ( const auto& [key, node] : table )
+        if ( isTables( node ) )
+        {
+            const std::string name = prefix + std::string( key.str() );
+            for ( const auto& element : *node.as_array() )
+            {
+                os << "\n[[" << name << "]]\n";
+                printToml( os, *element.as_table(), name + "." );
+            }
+        }
 }
 
 } // namespace
@@ -330,10 +491,40 @@ const char* cgKernelsName( const CGKernels kind )
 
 Case readCase( const std::string& path, const std::vector<std::string>& overrides )
 {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const auto status = fs::status( path, ec );
+    if ( !fs::exists( status ) )
+        throw CaseError( "case file '" + path + "' not found" );
+    if ( fs::is_directory( status ) )
+        throw CaseError( "case file '" + path + "' is a directory, not a TOML file" );
+    if ( !fs::is_regular_file( status ) )
+        throw CaseError( "case file '" + path + "' is not a regular file" );
+    const auto size = fs::file_size( path, ec );
+    if ( !ec && size > max_case_bytes )
+        throw CaseError( "case file '" + path + "' is " + std::to_string( size ) + " bytes; a case file is a few " +
+                         "kilobytes of TOML (at most " + std::to_string( max_case_bytes ) + " bytes)" );
+    std::ifstream in( path, std::ios::binary );
+    if ( !in )
+        throw CaseError( "case file '" + path + "' cannot be read" );
+    std::ostringstream text;
+    text << in.rdbuf();
+    return readCaseText( text.str(), path, overrides );
+}
+
+Case readCaseText( const std::string& text, const std::string& path, const std::vector<std::string>& overrides )
+{
+    if ( text.size() > max_case_bytes )
+        throw CaseError( path + ": " + std::to_string( text.size() ) + " bytes; a case file is at most " +
+                         std::to_string( max_case_bytes ) + " bytes" );
+    if ( text.find_first_not_of( " \t\r\n" ) == std::string::npos )
+        throw CaseError( path + ": the case file is empty (see cases/ for examples)" );
+    if ( const auto nul = text.find( '\0' ); nul != std::string::npos )
+        throw CaseError( path + ": a binary file, not TOML (a NUL byte at offset " + std::to_string( nul ) + ")" );
     toml::table root;
     try
     {
-        root = toml::parse_file( path );
+        root = toml::parse( std::string_view( text ), path );
     }
     catch ( const toml::parse_error& e )
     {
@@ -341,6 +532,8 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         os << path << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
         throw CaseError( os.str() );
     }
+    if ( root.empty() )
+        throw CaseError( path + ": the case file holds no keys (see cases/ for examples)" );
     for ( const auto& assignment : overrides )
         applyOverride( root, assignment );
 
@@ -350,11 +543,13 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     c.dim = in.integer( "dimension", 0 );
     if ( !in.has( "dimension" ) )
         in.error( "dimension", "missing (required: 2 or 3)" );
-    else if ( c.dim != 2 && c.dim != 3 )
+    else if ( c.dim != 2 && c.dim != 3 && in.errors().empty() )
     {
         in.error( "dimension", "must be 2 or 3 (got " + std::to_string( c.dim ) + ")" );
         c.dim = 2;
     }
+    if ( c.dim != 2 && c.dim != 3 )
+        c.dim = 2; // reported above; read the rest as 2D
     const int dim = c.dim;
 
     c.l0 = in.quantity( "particles.spacing", length_units, "length", std::nullopt );
@@ -425,13 +620,17 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     c.wall_layers = in.integer( "tank.wall_layers", c.wall_layers );
     // A fluid particle half a spacing from the wall surface sees layers up to re; one more layer keeps a
     // particle pushed towards the wall from seeing the end of it (the paper: wall + 3 dummy layers for 4 l0).
-    const int needed_layers = static_cast<int>( std::ceil( std::max( c.velocity_radius, c.pressure_radius ) - 1.0e-9 ) );
+    // (Clamped to the largest radius accepted, which is checked below: a cast of 1e300 to int is undefined.)
+    const int needed_layers = static_cast<int>(
+        std::ceil( std::clamp( std::max( c.velocity_radius, c.pressure_radius ), 0.0, max_radius ) - 1.0e-9 ) );
     c.dummy_layers = in.integer( "tank.dummy_layers", std::max( needed_layers - c.wall_layers, 0 ) );
     c.domain_top = in.quantity( "tank.headroom", length_units, "length", c.tank_size[dim - 1] );
 
     const std::size_t nwater = in.arraySize( "water" );
     if ( nwater == 0 && !in.has( "water" ) )
         in.error( "water", "missing (at least one [[water]] block with min and max)" );
+    else if ( auto* w = nwater == 0 ? in.find( "water" )->as_array() : nullptr; w && w->empty() )
+        in.error( "water", "is empty (at least one [[water]] block with min and max)" );
     for ( std::size_t b = 0; b < nwater; ++b )
     {
         const std::string key = "water[" + std::to_string( b ) + "]";
@@ -482,8 +681,8 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
     };
     auto within = [&]( const std::string& key, const double v, const double lo, const double hi ) {
         if ( !( v >= lo && v <= hi ) )
-            in.error( key, "must lie in [" + std::to_string( lo ) + ", " + std::to_string( hi ) + "] (got " +
-                               std::to_string( v ) + ")" );
+            in.error( key, "must lie in [" + shortest( lo ) + ", " + shortest( hi ) + "] (got " + shortest( v ) +
+                               ")" );
     };
     if ( in.has( "particles.spacing" ) )
         positive( "particles.spacing", c.l0, "m" );
@@ -497,8 +696,18 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         positive( "time.dt_max", c.dt_max, "s" );
     if ( in.has( "output.interval" ) )
         positive( "output.interval", c.output_interval, "s" );
-    positive( "method.velocity_radius", c.velocity_radius, "l0" );
-    positive( "method.pressure_radius", c.pressure_radius, "l0" );
+    // On the initial lattice the nearest neighbours lie exactly one spacing away, and the weights count r < re
+    // only: with re <= l0 a particle has no neighbour, n0 = 0 and lambda = 0/0 (the first step blows up). Above
+    // max_radius a 3D row would hold thousands of neighbours (4/3 pi 10^3 = 4,189 at 10 l0).
+    for ( const auto& [key, re] : { std::pair{ "method.velocity_radius", c.velocity_radius },
+                                    std::pair{ "method.pressure_radius", c.pressure_radius } } )
+        if ( !( re > 1.0 ) )
+            in.error( key, "must exceed 1 spacing (got " + shortest( re ) + "): the nearest lattice neighbours " +
+                               "are 1 l0 away and count only when r < re, so a radius of 1 l0 or less leaves " +
+                               "every particle without neighbours (n0 = 0)" );
+        else if ( !( re <= max_radius ) )
+            in.error( key, "must not exceed " + shortest( max_radius ) + " spacings (got " + shortest( re ) +
+                               "): the neighbour lists grow as the radius cubed in 3D" );
     within( "method.beta", c.beta, 0.0, 1.0 );
     within( "method.gamma", c.gamma, 0.0, 1.0 );
     within( "method.surface_threshold", c.surface_threshold, 0.0, 1.0 );
@@ -544,9 +753,11 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
                                                                          withUnit( c.tank_size[d], "m" ) + ")" );
     if ( c.wall_layers < 1 )
         in.error( "tank.wall_layers", "must be at least 1" );
+    const bool radii_valid = c.velocity_radius > 1.0 && c.velocity_radius <= max_radius &&
+                             c.pressure_radius > 1.0 && c.pressure_radius <= max_radius;
     if ( c.dummy_layers < 0 )
         in.error( "tank.dummy_layers", "must not be negative" );
-    else if ( c.wall_layers + c.dummy_layers < needed_layers )
+    else if ( radii_valid && c.wall_layers + c.dummy_layers < needed_layers )
         in.error( "tank.dummy_layers", "walls of " + std::to_string( c.wall_layers + c.dummy_layers ) +
                                            " layers do not fill the largest radius; at least " +
                                            std::to_string( needed_layers ) + " layers are needed" );
@@ -569,6 +780,85 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
                 in.error( key, "the block is thinner than one particle spacing on axis " + std::to_string( d ) );
         }
 
+    // Probes are points of the tank (the paper's sit on its floor and wall): one outside would silently report
+    // the pressure of whichever particle happens to be nearest. Their names become CSV column names.
+    std::set<std::string> probe_names;
+    for ( std::size_t k = 0; k < nprobe && k < c.probes.size(); ++k )
+    {
+        const std::string key = "output.probe[" + std::to_string( k ) + "]";
+        const auto& probe = c.probes[k];
+        if ( in.has( key + ".name" ) )
+        {
+            if ( probe.name.empty() || probe.name.find_first_of( ",\"\r\n" ) != std::string::npos )
+                in.error( key + ".name", "'" + probe.name + "' must be non-empty and hold no comma, quote or newline "
+                                         "(it names the columns of probes.csv)" );
+            else if ( !probe_names.insert( probe.name ).second )
+                in.error( key + ".name", "'" + probe.name + "' names two probes" );
+        }
+        if ( !in.has( key + ".position" ) || !in.has( "tank.size" ) )
+            continue;
+        for ( int d = 0; d < dim; ++d )
+            if ( !( probe.position[d] >= -tol && probe.position[d] <= c.tank_size[d] + tol ) )
+            {
+                in.error( key + ".position", "the point lies outside the tank on axis " + std::to_string( d ) + " (" +
+                                                 withUnit( probe.position[d], "m" ) + " is not within [0 m, " +
+                                                 withUnit( c.tank_size[d], "m" ) + "])" );
+                break;
+            }
+    }
+
+    const bool valid = in.errors().empty();
+    // The time loop. Each step starts from dt_max at rest (the CFL condition bounds dt by the speed, which is 0
+    // at t = 0), and the viscous limit diffusion_number l0^2 / nu; the lower bound on the steps follows.
+    if ( valid )
+    {
+        const double dt_bound = std::min( c.dt_max, c.diffusion_number * c.l0 * c.l0 / c.viscosity );
+        const double steps = c.end_time / dt_bound;
+        if ( c.max_steps == 0 && steps > max_steps_estimate )
+            in.error( "time.end", withUnit( c.end_time, "s" ) + " takes at least " + countText( steps ) +
+                                      " steps of dt <= " + withUnit( dt_bound, "s" ) + " (" +
+                                      ( dt_bound < c.dt_max ? "the viscous limit diffusion_number l0^2 / nu"
+                                                            : "time.dt_max" ) +
+                                      "), more than " + countText( max_steps_estimate ) +
+                                      ": shorten it or bound the run with time.max_steps" );
+        else if ( c.end_time < dt_bound )
+            in.error( "time.end", withUnit( c.end_time, "s" ) + " is shorter than one step (" +
+                                      withUnit( dt_bound, "s" ) + "): the run would stop at t = " +
+                                      withUnit( dt_bound, "s" ) );
+        // From rest, one step of dt gives the fluid the speed g dt: for the CFL condition (g dt) dt / l0 <= C to
+        // hold on that first step, dt_max <= sqrt(C l0 / g). (dt_max = 1 s gave a "finished" run of one step.)
+        const double g = std::sqrt( c.gravity[0] * c.gravity[0] + c.gravity[1] * c.gravity[1] +
+                                    c.gravity[2] * c.gravity[2] );
+        const double dt_first = g > 0.0 ? std::sqrt( c.courant * c.l0 / g ) : INFINITY;
+        if ( c.dt_max > dt_first )
+            in.error( "time.dt_max", withUnit( c.dt_max, "s" ) + " is too long for the first step from rest: " +
+                                         "gravity gives the fluid g dt_max in it, and the Courant number " +
+                                         shortest( c.courant ) + " then needs dt_max <= sqrt(courant l0 / g) = " +
+                                         withUnit( dt_first, "s" ) );
+        // Run.cpp steps the next output time by the interval until it passes t: an interval far below the end
+        // time is a hang (1e-300 s), or a frame every step for ever.
+        const double frames = c.end_time / c.output_interval;
+        if ( frames > max_frames )
+            in.error( "output.interval", withUnit( c.output_interval, "s" ) + " gives " + countText( frames ) +
+                                             " frames up to time.end = " + withUnit( c.end_time, "s" ) +
+                                             ", more than " + countText( max_frames ) );
+    }
+
+    // The particles, counted from the geometry before anything is allocated.
+    if ( valid )
+    {
+        const Footprint f = footprint( c );
+        for ( std::size_t b = 0; b < c.water.size(); ++b )
+            if ( f.block_fluid[b] == 0.0 )
+                in.error( "water[" + std::to_string( b ) + "]",
+                          "the block holds no lattice point (centres (i + 1/2) l0, l0 = " + withUnit( c.l0, "m" ) +
+                              ", strictly inside min and max, within the tank)" );
+        if ( f.fluid == 0.0 )
+            in.error( "water", "the blocks hold no fluid particle" );
+        for ( const auto& [key, why] : checkLimits( c, f ) )
+            in.error( key, why );
+    }
+
     if ( !in.errors().empty() )
     {
         std::string all;
@@ -577,6 +867,177 @@ Case readCase( const std::string& path, const std::vector<std::string>& override
         throw CaseError( all );
     }
     return c;
+}
+
+Footprint footprint( const Case& c )
+{
+    Footprint f;
+    const int dim = c.dim;
+    const int up = dim - 1;
+    double inner[3] = { 1.0, 1.0, 1.0 };
+    for ( int d = 0; d < dim; ++d )
+        inner[d] = std::floor( c.tank_size[d] / c.l0 + 1.0e-9 );
+    // Lattice points within k layers of the inner box (open at the top), as Geometry.cpp lays them.
+    auto box = [&]( const double k ) {
+        double n = 1.0;
+        for ( int d = 0; d < dim; ++d )
+            n *= inner[d] + ( d == up ? k : 2.0 * k );
+        return n;
+    };
+    const double inside = box( 0 );
+    f.wall = box( c.wall_layers ) - inside;
+    f.dummy = box( c.wall_layers + c.dummy_layers ) - box( c.wall_layers );
+
+    // Fluid: the union of the blocks' index boxes. Up to 16 blocks exactly, by the cells between their edges;
+    // beyond, the sum (an upper bound where blocks overlap).
+    std::vector<std::array<std::pair<double, double>, 3>> ranges;
+    for ( const auto& b : c.water )
+    {
+        std::array<std::pair<double, double>, 3> r{ std::pair{ 0.0, 1.0 }, std::pair{ 0.0, 1.0 }, std::pair{ 0.0, 1.0 } };
+        double n = 1.0;
+        for ( int d = 0; d < dim; ++d )
+        {
+            r[d] = latticeRange( b.lo[d], b.hi[d], c.l0, inner[d] );
+            n *= r[d].second - r[d].first;
+        }
+        f.block_fluid.push_back( n );
+        ranges.push_back( r );
+    }
+    if ( ranges.size() <= 16 )
+    {
+        std::vector<double> edges[3];
+        for ( int d = 0; d < 3; ++d )
+        {
+            for ( const auto& r : ranges )
+                edges[d].insert( edges[d].end(), { r[d].first, r[d].second } );
+            std::sort( edges[d].begin(), edges[d].end() );
+            edges[d].erase( std::unique( edges[d].begin(), edges[d].end() ), edges[d].end() );
+        }
+        for ( std::size_t i = 0; i + 1 < edges[0].size(); ++i )
+            for ( std::size_t j = 0; j + 1 < edges[1].size(); ++j )
+                for ( std::size_t k = 0; k + 1 < edges[2].size(); ++k )
+                {
+                    const double x = edges[0][i], y = edges[1][j], z = edges[2][k];
+                    for ( const auto& r : ranges )
+                        if ( x >= r[0].first && x < r[0].second && y >= r[1].first && y < r[1].second &&
+                             z >= r[2].first && z < r[2].second )
+                        {
+                            f.fluid += ( edges[0][i + 1] - x ) * ( edges[1][j + 1] - y ) * ( edges[2][k + 1] - z );
+                            break;
+                        }
+                }
+    }
+    else
+    {
+        for ( const double n : f.block_fluid )
+            f.fluid += n;
+        f.fluid = std::min( f.fluid, inside );
+    }
+    f.particles = f.fluid + f.wall + f.dummy;
+
+    // Neighbour lists: the velocity radius for fluid rows, the pressure radius for fluid and wall rows, each
+    // reaching the skin further (NeighborList.hpp); inner rows of a full lattice are the most a row holds at t = 0.
+    const double nv = latticeNeighbours( dim, c.velocity_radius + c.neighbor_skin );
+    const double np = latticeNeighbours( dim, c.pressure_radius + c.neighbor_skin );
+    f.velocity_entries = f.fluid * nv;
+    f.pressure_entries = ( f.fluid + f.wall ) * np;
+
+    // The neighbour grid (cells no narrower than l0, over the tank, its walls and the headroom) and the surface
+    // grid over the same box, at its own spacing (an upper bound: it covers the fluid's bounding box).
+    const Box domain = [&] {
+        Box b;
+        const double thick = ( c.wall_layers + c.dummy_layers ) * c.l0;
+        for ( int d = 0; d < dim; ++d )
+        {
+            b.lo[d] = -thick;
+            b.hi[d] = c.tank_size[d] + thick;
+        }
+        b.hi[up] = c.tank_size[up] + c.domain_top;
+        return b;
+    }();
+    f.cells = 1.0;
+    f.surface_nodes = c.surface ? 1.0 : 0.0;
+    for ( int d = 0; d < dim; ++d )
+    {
+        f.cells *= ( domain.hi[d] - domain.lo[d] ) / c.l0 + 1.0;
+        if ( c.surface )
+            f.surface_nodes *= ( c.tank_size[d] + 2.0 * ( c.surface_radius + c.surface_spacing ) ) / c.surface_spacing + 1.0;
+    }
+
+    // Bytes: 600 per particle (state, predicted state, number densities, PPE vectors, cell indices), 12 per
+    // velocity-list entry and 24 per pressure-list entry of a fluid row (packed list + rows of spare capacity,
+    // and the PPE matrix row, value and column), 12 per pressure entry of a wall row; 24 per neighbour cell (three
+    // blocks, offsets and cursor) and per surface node (the colour field and the edge vertices). Against
+    // `kmps bench`'s solver arrays (Solver::memoryBytes): 2D dam break 3.99 MB estimated / 3.25 MB measured, 3D
+    // at l0 = 0.018 m 214 / 157 MB, at 0.036 m 34.2 / 23.7 MB: 23-44 % above, on the safe side.
+    f.solver_bytes = 600.0 * f.particles + f.fluid * ( 12.0 * nv + 24.0 * np ) + f.wall * 12.0 * np + 24.0 * f.cells;
+    f.surface_bytes = 24.0 * f.surface_nodes;
+    // The host keeps the initial particles and a snapshot for each frame (x, u: 48 B; p, n: 16 B; type, id: 12 B).
+    f.host_bytes = 2.0 * 76.0 * f.particles;
+    return f;
+}
+
+std::vector<std::pair<std::string, std::string>> checkLimits( const Case& c, const Footprint& f )
+{
+    std::vector<std::pair<std::string, std::string>> errors;
+    const auto fits = []( const double n ) { return n <= double( INT_MAX ); };
+    const std::string limit = " (the solver's int indices reach 2^31 - 1)";
+    const std::string counts = countText( f.particles ) + " particles (" + countText( f.fluid ) + " fluid), about " +
+                               bytesText( f.solver_bytes + f.surface_bytes + f.host_bytes ) + " of memory by kmps' estimate";
+    if ( !fits( f.particles ) || !fits( f.velocity_entries ) || !fits( f.pressure_entries ) )
+    {
+        errors.emplace_back( "particles.spacing",
+                             withUnit( c.l0, "m" ) + " in this tank gives " + counts + "; " +
+                                 ( fits( f.particles ) ? "the neighbour lists would hold " +
+                                                             countText( f.velocity_entries + f.pressure_entries ) +
+                                                             " entries"
+                                                       : std::string( "that many particles" ) ) +
+                                 ", beyond what kmps can index" + limit );
+        return errors; // the grids below are then too large as well, for the same reason
+    }
+    if ( !fits( f.cells ) )
+        errors.emplace_back( "tank.headroom", "the neighbour grid over the tank and " +
+                                                  withUnit( c.domain_top, "m" ) + " of headroom would have " +
+                                                  countText( f.cells ) + " cells" + limit );
+    else if ( !fits( f.surface_nodes ) )
+        errors.emplace_back( "output.surface_spacing", withUnit( c.surface_spacing, "m" ) +
+                                                           " gives a surface grid of up to " +
+                                                           countText( f.surface_nodes ) + " nodes" + limit );
+    return errors;
+}
+
+double hostMemoryAvailable()
+{
+    // MemAvailable (what can be allocated without swapping), else all physical memory.
+    std::ifstream meminfo( "/proc/meminfo" );
+    std::string name;
+    double kb = 0.0;
+    std::string unit;
+    while ( meminfo >> name >> kb >> unit )
+        if ( name == "MemAvailable:" )
+            return kb * 1024.0;
+    const long pages = sysconf( _SC_PHYS_PAGES ), page = sysconf( _SC_PAGE_SIZE );
+    return pages > 0 && page > 0 ? double( pages ) * double( page ) : 0.0;
+}
+
+std::string checkMemory( const Case& c, const bool device_backend, const double host_available,
+                         const double device_available )
+{
+    const Footprint f = footprint( c );
+    auto refuse = [&]( const double need, const char* where, const double have ) -> std::string {
+        if ( have <= 0.0 || need <= have )
+            return "";
+        return "key 'particles.spacing': " + withUnit( c.l0, "m" ) + " gives " + countText( f.particles ) +
+               " particles (" + countText( f.fluid ) + " fluid, " + countText( f.wall + f.dummy ) +
+               " wall and dummy), about " + bytesText( need ) + " of " + where + " memory by kmps' estimate (" +
+               countText( std::round( need / f.particles ) ) + " B per particle); " + bytesText( have ) +
+               " is available";
+    };
+    if ( !device_backend )
+        return refuse( f.solver_bytes + f.surface_bytes + f.host_bytes, "host", host_available );
+    if ( auto why = refuse( f.host_bytes, "host", host_available ); !why.empty() )
+        return why;
+    return refuse( f.solver_bytes + f.surface_bytes, "device", device_available );
 }
 
 std::string resolvedCaseToml( const Case& c )
@@ -640,7 +1101,8 @@ std::string resolvedCaseToml( const Case& c )
     output.insert( "probe", probes );
     t.insert( "output", output );
     std::ostringstream os;
-    os << "# kmps resolved case: every value the run used, in SI units\n" << t << "\n";
+    os << "# kmps resolved case: every value the run used, in SI units\n";
+    printToml( os, t, "" );
     return os.str();
 }
 

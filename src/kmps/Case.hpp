@@ -3,8 +3,10 @@
 #include <kmps/WeightKind.hpp>
 
 #include <array>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace kmps
@@ -119,9 +121,48 @@ class CaseError : public std::runtime_error
     using std::runtime_error::runtime_error;
 };
 
+// Limits of what a case may ask for (each refused with its key and the figure).
+constexpr std::size_t max_case_bytes = 1 << 20; // a case file is a few kilobytes of TOML
+constexpr double max_radius = 10.0;             // influence radii, in l0 (3D: 4,189 neighbours a row at 10 l0)
+constexpr double max_frames = 1.0e5;            // time.end / output.interval
+constexpr double max_steps_estimate = 1.0e8;    // time.end / dt at its largest, unless time.max_steps bounds it
+
 // Reads and validates a case file as a whole; `overrides` are "key=value" pairs (TOML values, dotted keys)
-// applied before validation. Throws CaseError with every problem found, one per line.
+// applied before validation. Throws CaseError with every problem found, one per line; never exits, never
+// allocates for the particles (they are counted from the geometry, see footprint()).
 Case readCase( const std::string& path, const std::vector<std::string>& overrides = {} );
+
+// The same from the file's text (`path` names it in the messages): what readCase does after reading the file.
+Case readCaseText( const std::string& text, const std::string& path,
+                   const std::vector<std::string>& overrides = {} );
+
+// What a case will hold, counted from the geometry before anything is allocated. Doubles: a count may lie far
+// beyond any integer type.
+struct Footprint
+{
+    double particles = 0.0, fluid = 0.0, wall = 0.0, dummy = 0.0;
+    std::vector<double> block_fluid; // lattice points of each water block (overlaps counted in each)
+    double velocity_entries = 0.0;   // neighbour-list entries at t = 0, at most
+    double pressure_entries = 0.0;
+    double cells = 0.0;         // neighbour grid, at most
+    double surface_nodes = 0.0; // surface grid, at most (the tank, the kernel radius and a spacing around it)
+    double solver_bytes = 0.0;  // the solver's arrays in the run's memory space (estimate)
+    double surface_bytes = 0.0; // the surface grid, in the same space
+    double host_bytes = 0.0;    // on the host besides: the initial particles and a frame's snapshot
+};
+Footprint footprint( const Case& c );
+
+// The counts that do not fit the solver's int indices, as (key, message) with the counts and the memory
+// estimate; empty when all fit. readCase applies it.
+std::vector<std::pair<std::string, std::string>> checkLimits( const Case& c, const Footprint& f );
+
+// Memory the host can give now (/proc/meminfo MemAvailable, else physical memory); 0 when unknown.
+double hostMemoryAvailable();
+
+// "" when the estimate fits, else the message (key particles.spacing, the count and the estimate). On a device
+// backend the solver's arrays are compared with `device_available` (0: unknown, not checked) and the host part
+// with the host; otherwise everything with the host.
+std::string checkMemory( const Case& c, bool device_backend, double host_available, double device_available = 0.0 );
 
 // The fully resolved case as TOML, in SI units, to be written beside the output.
 std::string resolvedCaseToml( const Case& c );
