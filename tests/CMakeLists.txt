@@ -9,9 +9,11 @@ add_executable(kmps_tests
   test_ppe.cpp
   test_runs.cpp
   test_surface.cpp
-  test_cli.cpp)
+  test_cli.cpp
+  test_case.cpp)
 target_link_libraries(kmps_tests PRIVATE kmps GTest::gtest Eigen3::Eigen)
 target_compile_definitions(kmps_tests PRIVATE KMPS_CASES_DIR="${PROJECT_SOURCE_DIR}/cases"
+                                              KMPS_MALFORMED_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data/malformed"
                                               KMPS_EXE="$<TARGET_FILE:kmps_cli>")
 target_compile_options(kmps_tests PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 # Eigen's AVX-512 conjugate gradient (the reference solver) trips GCC 12's -Wmaybe-uninitialized inside the

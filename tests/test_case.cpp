@@ -1,0 +1,242 @@
+// The case reader on its own (no Kokkos needed): shortest round-trip numbers, the particle count from the
+// geometry against the particles generated, the memory check, and the malformed-case corpus through `kmps run`.
+#include <kmps/Case.hpp>
+#include <kmps/Format.hpp>
+#include <kmps/Geometry.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <algorithm>
+#include <limits>
+#include <regex>
+#include <sstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace
+{
+
+std::string readFile( const std::string& path )
+{
+    std::ifstream in( path );
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+const std::string cases = KMPS_CASES_DIR;
+
+} // namespace
+
+TEST( CaseFormat, ShortestRoundTrip )
+{
+    EXPECT_EQ( kmps::shortest( 1.0e-6 ), "1e-06" );
+    EXPECT_EQ( kmps::shortest( 0.1 ), "0.1" );
+    EXPECT_EQ( kmps::shortest( 1.0e300 ), "1e+300" );
+    EXPECT_EQ( kmps::shortest( 5.0e-324 ), "5e-324" );
+    EXPECT_EQ( kmps::shortest( 0.012 ), "0.012" );
+    EXPECT_EQ( kmps::shortest( -9.81 ), "-9.81" );
+    EXPECT_EQ( kmps::shortest( 1000.0 ), "1000" );
+    EXPECT_EQ( kmps::shortest( 0.1 + 0.2 ), "0.30000000000000004" ); // not 0.3: it must read back the same
+    for ( const double v : { 1.0e-6, 0.1, 1.0 / 3.0, 5.0e-324, 1.7976931348623157e308, 0.012 * 0.012 } )
+        EXPECT_EQ( std::strtod( kmps::shortest( v ).c_str(), nullptr ), v ) << kmps::shortest( v );
+    EXPECT_EQ( kmps::withUnit( 1.0e-3, "s" ), "0.001 s" );
+}
+
+TEST( CaseFormat, ResolvedCaseHasShortestNumbers )
+{
+    const auto c = kmps::readCase( cases + "/dam_break_2d.toml" );
+    const std::string toml = kmps::resolvedCaseToml( c );
+    EXPECT_NE( toml.find( "spacing = '0.012 m'" ), std::string::npos ) << toml;
+    EXPECT_NE( toml.find( "'1e-06 m^2/s'" ), std::string::npos ) << toml;
+    EXPECT_NE( toml.find( "'-9.81 m/s^2'" ), std::string::npos ) << toml;
+    EXPECT_NE( toml.find( "surface_threshold = 0.97" ), std::string::npos ) << toml;
+    EXPECT_EQ( toml.find( "0000000" ), std::string::npos ) << toml; // no %.17g tails
+    // ... and it reads back to the same case, whose resolved text is the same.
+    EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( toml, "resolved" ) ), toml );
+}
+
+// The count readCase refuses by is the count generateParticles lays out.
+TEST( CaseFootprint, CountsMatchTheGeneratedParticles )
+{
+    std::vector<std::pair<std::string, std::vector<std::string>>> variants;
+    for ( const auto& entry : fs::directory_iterator( cases ) )
+        variants.push_back( { entry.path().string(), {} } );
+    const std::string d2 = cases + "/dam_break_2d.toml";
+    // Blocks off the lattice, overlapping blocks, a block touching lattice centres exactly, more wall layers.
+    variants.push_back( { d2, { "water=[{min=['0.005 m','0.001 m'],max=['0.3 m','0.5 m']},"
+                                "{min=['0.2 m','0.3 m'],max=['0.9 m','0.61 m']}]" } } );
+    variants.push_back( { d2, { "water=[{min=['0.006 m','0.006 m'],max=['0.042 m','0.03 m']}]" } } );
+    variants.push_back( { d2, { "tank.wall_layers=2", "tank.dummy_layers=5", "tank.size=['0.3 m','0.2 m']",
+                                "water=[{min=['0 m','0 m'],max=['0.3 m','0.1 m']}]", "output.probe=[]" } } );
+    for ( const auto& [path, sets] : variants )
+    {
+        const auto c = kmps::readCase( path, sets );
+        const auto f = kmps::footprint( c );
+        const auto h = kmps::generateParticles( c );
+        double fluid = 0, wall = 0, dummy = 0;
+        for ( const int t : h.type )
+            ( t == kmps::Fluid ? fluid : t == kmps::Wall ? wall : dummy ) += 1;
+        EXPECT_EQ( f.particles, double( h.size() ) ) << path;
+        EXPECT_EQ( f.fluid, fluid ) << path;
+        EXPECT_EQ( f.wall, wall ) << path;
+        EXPECT_EQ( f.dummy, dummy ) << path;
+    }
+}
+
+TEST( CaseFootprint, MemoryCheckNamesCountAndEstimate )
+{
+    const auto c = kmps::readCase( cases + "/dam_break_3d.toml" );
+    const auto f = kmps::footprint( c );
+    EXPECT_EQ( f.particles, 89168.0 );
+    // Against `kmps bench`'s solver arrays for this case (149.4 MiB): the estimate is conservative, not wild.
+    EXPECT_GT( f.solver_bytes, 149.4 * 1048576.0 );
+    EXPECT_LT( f.solver_bytes, 2.0 * 149.4 * 1048576.0 );
+    EXPECT_EQ( kmps::checkMemory( c, false, 1.0e12 ), "" );
+    EXPECT_EQ( kmps::checkMemory( c, false, 0.0 ), "" ) << "unknown memory: not checked";
+    const std::string host = kmps::checkMemory( c, false, 64.0 * 1048576.0 );
+    EXPECT_TRUE( std::regex_search( host, std::regex( "key 'particles.spacing': 0.018 m gives 89168 particles "
+                                                      "\\(25920 fluid, 63248 wall and dummy\\), about [0-9.]+ MiB of "
+                                                      "host memory .* 64 MiB is available" ) ) )
+        << host;
+    const std::string device = kmps::checkMemory( c, true, 1.0e12, 64.0 * 1048576.0 );
+    EXPECT_NE( device.find( "of device memory" ), std::string::npos ) << device;
+    EXPECT_EQ( kmps::checkMemory( c, true, 1.0e12, 0.0 ), "" ) << "device memory unknown: not checked";
+}
+
+TEST( CaseFootprint, PrintEstimates )
+{
+    for ( const auto& [path, sets] : std::vector<std::pair<std::string, std::vector<std::string>>>{
+              { cases + "/dam_break_2d.toml", {} },
+              { cases + "/dam_break_3d.toml", {} },
+              { cases + "/dam_break_3d.toml", { "particles.spacing='0.036 m'", "output.front_band='0.036 m'" } } } )
+    {
+        const auto f = kmps::footprint( kmps::readCase( path, sets ) );
+        std::printf( "%s: %.0f particles, solver %.3g B (%.0f B/particle), surface %.3g B, host %.3g B\n",
+                     path.c_str(), f.particles, f.solver_bytes, f.solver_bytes / f.particles, f.surface_bytes,
+                     f.host_bytes );
+    }
+}
+
+// The malformed-case corpus (tests/data/malformed/*.toml): each file's first line is `# expect: REGEX`, the
+// message it must produce. Through the real program: exit code 2, the message, and no output directory.
+namespace
+{
+
+struct Result
+{
+    int code;
+    std::string output;
+};
+
+Result run( const std::string& args )
+{
+    const std::string cmd = std::string( KMPS_EXE ) + " " + args + " 2>&1";
+    std::FILE* pipe = popen( cmd.c_str(), "r" );
+    std::string out;
+    char buf[4096];
+    while ( std::fgets( buf, sizeof buf, pipe ) )
+        out += buf;
+    const int status = pclose( pipe );
+    return { WIFEXITED( status ) ? WEXITSTATUS( status ) : -1, out };
+}
+
+std::vector<fs::path> corpus()
+{
+    std::vector<fs::path> files;
+    for ( const auto& entry : fs::directory_iterator( KMPS_MALFORMED_DIR ) )
+        if ( entry.path().extension() == ".toml" )
+            files.push_back( entry.path() );
+    std::sort( files.begin(), files.end() );
+    return files;
+}
+
+std::string expectation( const fs::path& file )
+{
+    std::ifstream in( file, std::ios::binary );
+    std::string first;
+    std::getline( in, first );
+    const std::string tag = "# expect: ";
+    return first.rfind( tag, 0 ) == 0 ? first.substr( tag.size() ) : "";
+}
+
+} // namespace
+
+TEST( CaseCorpus, AtLeastThirtyFilesEachWithItsMessage )
+{
+    const auto files = corpus();
+    EXPECT_GE( files.size(), 30u );
+    for ( const auto& f : files )
+        EXPECT_FALSE( expectation( f ).empty() ) << f << ": first line must be '# expect: REGEX'";
+}
+
+TEST( CaseCorpus, ReaderRefusesEachWithItsMessage )
+{
+    for ( const auto& f : corpus() )
+    {
+        const std::regex expect( expectation( f ) );
+        try
+        {
+            kmps::readCase( f.string() );
+            ADD_FAILURE() << f << " was accepted";
+        }
+        catch ( const kmps::CaseError& e )
+        {
+            EXPECT_TRUE( std::regex_search( e.what(), expect ) ) << f << ": expected /" << expectation( f )
+                                                                 << "/ in:\n" << e.what();
+        }
+    }
+}
+
+TEST( CaseCorpus, KmpsRunRefusesEachWithExitCode2AndWritesNothing )
+{
+    const fs::path dir = fs::temp_directory_path() / "kmps_case_corpus";
+    fs::remove_all( dir );
+    fs::create_directories( dir );
+    for ( const auto& f : corpus() )
+    {
+        const fs::path out = dir / f.stem();
+        const Result r = run( "run " + f.string() + " --output-dir " + out.string() );
+        EXPECT_EQ( r.code, 2 ) << f << "\n" << r.output;
+        EXPECT_TRUE( std::regex_search( r.output, std::regex( "^kmps: .*" + expectation( f ) ) ) )
+            << f << ": expected /" << expectation( f ) << "/ in:\n" << r.output;
+        EXPECT_FALSE( fs::exists( out ) ) << f << ": nothing may be written on bad input";
+    }
+    fs::remove_all( dir );
+}
+
+// Inputs that are no case file at all, made here rather than stored: a directory, a file of 1.1 MB.
+TEST( CaseCorpus, DirectoryAndHugeFileAreRefused )
+{
+    const fs::path dir = fs::temp_directory_path() / "kmps_case_files";
+    fs::remove_all( dir );
+    fs::create_directories( dir / "case.toml" );
+    Result r = run( "run " + ( dir / "case.toml" ).string() + " --output-dir " + ( dir / "out" ).string() );
+    EXPECT_EQ( r.code, 2 ) << r.output;
+    EXPECT_NE( r.output.find( "case.toml' is a directory, not a TOML file" ), std::string::npos ) << r.output;
+    {
+        std::ofstream huge( dir / "huge.toml" );
+        for ( int i = 0; i < 110000; ++i )
+            huge << "# padding\n";
+    }
+    r = run( "run " + ( dir / "huge.toml" ).string() + " --output-dir " + ( dir / "out" ).string() );
+    EXPECT_EQ( r.code, 2 ) << r.output;
+    EXPECT_NE( r.output.find( "is 1100000 bytes; a case file is a few kilobytes" ), std::string::npos ) << r.output;
+    EXPECT_FALSE( fs::exists( dir / "out" ) );
+    fs::remove_all( dir );
+}
+
+// Every case shipped in cases/ still passes, at its memory on this machine included.
+TEST( CaseCorpus, ShippedCasesPass )
+{
+    for ( const auto& entry : fs::directory_iterator( cases ) )
+    {
+        const auto c = kmps::readCase( entry.path().string() );
+        EXPECT_EQ( kmps::checkMemory( c, false, 64.0 * 1024 * 1048576.0 ), "" ) << entry.path();
+    }
+}
