@@ -109,20 +109,6 @@ TEST( CaseFootprint, MemoryCheckNamesCountAndEstimate )
     EXPECT_EQ( kmps::checkMemory( c, true, 1.0e12, 0.0 ), "" ) << "device memory unknown: not checked";
 }
 
-TEST( CaseFootprint, PrintEstimates )
-{
-    for ( const auto& [path, sets] : std::vector<std::pair<std::string, std::vector<std::string>>>{
-              { cases + "/dam_break_2d.toml", {} },
-              { cases + "/dam_break_3d.toml", {} },
-              { cases + "/dam_break_3d.toml", { "particles.spacing='0.036 m'", "output.front_band='0.036 m'" } } } )
-    {
-        const auto f = kmps::footprint( kmps::readCase( path, sets ) );
-        std::printf( "%s: %.0f particles, solver %.3g B (%.0f B/particle), surface %.3g B, host %.3g B\n",
-                     path.c_str(), f.particles, f.solver_bytes, f.solver_bytes / f.particles, f.surface_bytes,
-                     f.host_bytes );
-    }
-}
-
 // The malformed-case corpus (tests/data/malformed/*.toml): each file's first line is `# expect: REGEX`, the
 // message it must produce. Through the real program: exit code 2, the message, and no output directory.
 namespace
