@@ -11,10 +11,11 @@ what=${1:-build}
 [ $# -gt 0 ] && shift
 
 # 1. System packages (Debian names), installed only when missing. povray, ffmpeg and paraview serve kmps render and
-# the pictures tests (about 2 minutes to install on a fresh machine, measured).
+# the pictures tests (about 2 minutes to install on a fresh machine, measured); clang and libclang-rt-14-dev
+# (libFuzzer) the case-reader fuzzing step of `test`.
 packages=(g++ cmake ninja-build git ca-certificates xz-utils patch libhdf5-dev hdf5-tools libeigen3-dev
           libtomlplusplus-dev libgtest-dev libhypre-dev python3 python3-numpy python3-matplotlib python3-h5py
-          zlib1g-dev povray ffmpeg paraview)
+          zlib1g-dev povray ffmpeg paraview clang libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -73,6 +74,8 @@ case "$what" in
     exec build/bin/kmps run "$@" ;;
   test)
     (cd build && ctest --output-on-failure -j "$(nproc)" "$@")
+    # The case reader under libFuzzer, bounded (KMPS_FUZZ_SECONDS, default 60): a crash or a hang fails.
+    bash tests/fuzz/run.sh "${KMPS_FUZZ_SECONDS:-60}" build-fuzz
     cuda_compile_check ;;
   *) echo "bootstrap: unknown command '$what' (use run, test or build)" >&2; exit 2 ;;
 esac
