@@ -18,10 +18,7 @@ constexpr int format_version = 1;
 void writeCheckpoint( const std::string& path, const Checkpoint& c )
 {
     const SolverState& s = c.state;
-    const std::string tmp = path + ".part";
-    const hid_t file = H5Fcreate( tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( "cannot create checkpoint " + tmp );
+    const hid_t file = createFileInMemory( path );
     try
     {
         const hsize_t n = s.size();
@@ -47,16 +44,9 @@ void writeCheckpoint( const std::string& path, const Checkpoint& c )
     catch ( ... )
     {
         H5Fclose( file );
-        std::remove( tmp.c_str() );
         throw;
     }
-    if ( H5Fclose( file ) < 0 )
-    {
-        std::remove( tmp.c_str() );
-        throw std::runtime_error( "cannot write checkpoint " + tmp + " (disk full?)" );
-    }
-    if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
-        throw std::runtime_error( "cannot rename " + tmp + " to " + path );
+    saveFile( file, path );
 }
 
 Checkpoint readCheckpoint( const std::string& path )

@@ -15,11 +15,8 @@ using namespace hdf5;
 void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step,
                  const SurfaceMesh* surface )
 {
-    // Written under a temporary name and renamed, so that a frame file is either whole or absent.
-    const std::string tmp = path + ".part";
-    const hid_t file = H5Fcreate( tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( "HDF5: cannot create " + tmp );
+    // Built in memory, written under a temporary name and renamed: a frame file is either whole or absent.
+    const hid_t file = createFileInMemory( path );
     try
     {
         const hsize_t n = h.size();
@@ -36,7 +33,7 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
         {
             const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
             if ( group < 0 )
-                throw std::runtime_error( "HDF5: cannot create group surface in " + tmp );
+                throw std::runtime_error( "HDF5: cannot create group surface in " + path );
             const hsize_t nv = surface->numVertices(), nc = surface->numCells();
             writeDataset( group, "vertices", H5T_NATIVE_DOUBLE, surface->vertices.data(), nv, 3 );
             writeDataset( group, "normals", H5T_NATIVE_DOUBLE, surface->normals.data(), nv, 3 );
@@ -51,16 +48,9 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
     catch ( ... )
     {
         H5Fclose( file );
-        std::remove( tmp.c_str() );
         throw;
     }
-    if ( H5Fclose( file ) < 0 )
-    {
-        std::remove( tmp.c_str() );
-        throw std::runtime_error( "cannot write frame " + tmp + " (disk full?)" );
-    }
-    if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
-        throw std::runtime_error( "cannot rename " + tmp + " to " + path );
+    saveFile( file, path );
 }
 
 Frame readFrame( const std::string& path )
@@ -219,6 +209,11 @@ void XdmfIndex::add( const std::string& relative_h5, const double time, const in
             out << "   </Grid>\n";
         }
         out << "  </Grid>\n </Domain>\n</Xdmf>\n";
+        if ( !out.flush() )
+        {
+            std::remove( tmp.c_str() );
+            throw std::runtime_error( "cannot write " + tmp + " (disk full?)" );
+        }
     }
     if ( std::rename( tmp.c_str(), _path.c_str() ) != 0 )
         throw std::runtime_error( "cannot write " + _path );

@@ -91,4 +91,24 @@ echo "restart: after SIGKILL every frame reads back, and the run goes on from it
 
 # 5. Unwritable output.
 expect_fail 2 "cannot be created" "$kmps" run "$case2d" --output-dir /proc/kmps-cannot-write/run
+# 6. A disk that fills up mid-run (a 1 MiB tmpfs, where this may mount one): exit 1 naming the file, every frame
+#    written before it whole.
+mkdir -p full
+if mount -t tmpfs -o size=1m tmpfs full 2>/dev/null; then
+  set +e
+  "$kmps" run "$case2d" --output-dir full/run --set output.interval='"0.002 s"' >full.out 2>full.err
+  got=$?
+  set -e
+  frames=$(ls full/run/frames | grep -c '\.h5$' || true)
+  ok=1
+  [ "$got" = 1 ] || { echo "FAIL: disk full: exit $got, not 1" >&2; ok=0; }
+  grep -q "disk full\|cannot write" full.err || { echo "FAIL: disk full: no message" >&2; cat full.err >&2; ok=0; }
+  for f in full/run/frames/*.h5; do "$kmps" compare "$f" "$f" --tolerance 0 >/dev/null || ok=0; done
+  ls full/run/frames | grep -q part && { echo "FAIL: disk full: a partial frame left" >&2; ok=0; }
+  umount full
+  [ $ok = 1 ] || exit 1
+  echo "restart: a full disk stops the run with exit 1 ($(head -c 120 full.err)...), $frames frames whole"
+else
+  echo "restart: disk-full check skipped: cannot mount a small tmpfs here (needs root)"
+fi
 echo "restart: ok"

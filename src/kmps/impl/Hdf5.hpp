@@ -3,6 +3,7 @@
 // attributes, every failure thrown with what was being done.
 #include <hdf5.h>
 
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -70,6 +71,55 @@ T readAttribute( const hid_t file, const std::string& path, const char* name, co
     check( H5Aread( attr, type, &value ), path + ": reading attribute " + name );
     H5Aclose( attr );
     return value;
+}
+
+// An HDF5 file built in memory (the core driver, no backing store) and written out in one go by saveFile: a full
+// disk is then an error of our own write, reported with the file's name and cleaned up, never an HDF5 file whose
+// close failed (libhdf5 crashes at exit on one).
+inline hid_t createFileInMemory( const std::string& path )
+{
+    const hid_t fapl = H5Pcreate( H5P_FILE_ACCESS );
+    check( H5Pset_fapl_core( fapl, 1 << 20, 0 ), "setting the core driver for " + path );
+    const hid_t file = H5Fcreate( path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl );
+    H5Pclose( fapl );
+    if ( file < 0 )
+        throw std::runtime_error( "HDF5: cannot create " + path + " in memory" );
+    return file;
+}
+
+// Closes `file` and writes its image to path + ".part", then renames it to path: the file is whole or absent.
+inline void saveFile( const hid_t file, const std::string& path )
+{
+    std::vector<char> image;
+    if ( H5Fflush( file, H5F_SCOPE_GLOBAL ) >= 0 )
+    {
+        const ssize_t size = H5Fget_file_image( file, nullptr, 0 );
+        if ( size > 0 )
+        {
+            image.resize( static_cast<std::size_t>( size ) );
+            if ( H5Fget_file_image( file, image.data(), image.size() ) != size )
+                image.clear();
+        }
+    }
+    H5Fclose( file );
+    if ( image.empty() )
+        throw std::runtime_error( "HDF5: cannot form the image of " + path );
+    const std::string tmp = path + ".part";
+    std::FILE* out = std::fopen( tmp.c_str(), "wb" );
+    if ( !out )
+        throw std::runtime_error( "cannot create " + tmp );
+    const bool written = std::fwrite( image.data(), 1, image.size(), out ) == image.size();
+    const bool closed = std::fclose( out ) == 0;
+    if ( !written || !closed )
+    {
+        std::remove( tmp.c_str() );
+        throw std::runtime_error( "cannot write " + path + " (disk full?)" );
+    }
+    if ( std::rename( tmp.c_str(), path.c_str() ) != 0 )
+    {
+        std::remove( tmp.c_str() );
+        throw std::runtime_error( "cannot rename " + tmp + " to " + path );
+    }
 }
 
 } // namespace hdf5
