@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # AddressSanitizer + UndefinedBehaviorSanitizer: kmps and its tests built with both (against the same Kokkos as
-# the main build), then the unit tests on every backend (Serial, OpenMP at 1 and 2 threads), the command-line
-# tests and the restart test. Any report fails (UBSan halts on the first error).
+# the main build), then the whole ctest: the unit tests on every backend (Serial, OpenMP at 1 and 2 threads), the
+# validation runs, bench_smoke, restart and the pictures. Any report fails (UBSan halts on the first error).
 set -euo pipefail
 top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$top"
@@ -14,5 +14,5 @@ cmake --build build-asan -j "$(nproc)" >build-asan/build.log 2>&1 || { tail -n 4
 # Leaks: the MPI library that hypre brings and libgomp's thread pool keep allocations to exit by design.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-(cd build-asan && ctest --output-on-failure -j 1 -LE "validation|pictures")
-echo "sanitizers: ASan + UBSan clean (ctest -LE 'validation|pictures' in build-asan)"
+(cd build-asan && ctest --output-on-failure -j 1)
+echo "sanitizers: ASan + UBSan clean (the whole ctest in build-asan)"
