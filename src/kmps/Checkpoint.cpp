@@ -51,10 +51,7 @@ void writeCheckpoint( const std::string& path, const Checkpoint& c )
 
 Checkpoint readCheckpoint( const std::string& path )
 {
-    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
-    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    const hid_t file = openForReading( path );
     Checkpoint c;
     try
     {

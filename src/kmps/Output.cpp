@@ -55,11 +55,7 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
 
 Frame readFrame( const std::string& path )
 {
-    // Silence HDF5's own error stack printing: a missing file is reported once, by us.
-    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
-    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    const hid_t file = openForReading( path );
     Frame f;
     f.particles.x = readDataset<double>( file, path, "position", H5T_NATIVE_DOUBLE, 3 );
     f.particles.u = readDataset<double>( file, path, "velocity", H5T_NATIVE_DOUBLE, 3 );
@@ -92,10 +88,7 @@ Frame readFrame( const std::string& path )
 
 double readFrameTime( const std::string& path )
 {
-    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
-    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    const hid_t file = openForReading( path );
     const double time = readAttribute<double>( file, path, "time", H5T_NATIVE_DOUBLE );
     H5Fclose( file );
     return time;
@@ -103,21 +96,8 @@ double readFrameTime( const std::string& path )
 
 FrameSummary readFrameSummary( const std::string& path )
 {
-    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
-    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
-    if ( file < 0 )
-        throw std::runtime_error( path + ": not a readable HDF5 file" );
-    auto rows = [&]( const char* name ) {
-        const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
-        if ( set < 0 )
-            throw std::runtime_error( path + ": no dataset '" + name + "'" );
-        const hid_t space = H5Dget_space( set );
-        hsize_t dims[2] = { 0, 1 };
-        H5Sget_simple_extent_dims( space, dims, nullptr );
-        H5Sclose( space );
-        H5Dclose( set );
-        return static_cast<int>( dims[0] );
-    };
+    const hid_t file = openForReading( path );
+    auto rows = [&]( const char* name ) { return static_cast<int>( datasetRows( file, path, name ) ); };
     FrameSummary f;
     try
     {

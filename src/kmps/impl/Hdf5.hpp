@@ -33,9 +33,18 @@ void writeDataset( const hid_t file, const char* name, const hid_t type, const T
     H5Sclose( space );
 }
 
-template <class T>
-std::vector<T> readDataset( const hid_t file, const std::string& path, const char* name, const hid_t type,
-                            const hsize_t cols )
+// Opens a file for reading, with HDF5's own error printing silenced: a failure is reported once, by the caller.
+inline hid_t openForReading( const std::string& path )
+{
+    H5Eset_auto2( H5E_DEFAULT, nullptr, nullptr );
+    const hid_t file = H5Fopen( path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT );
+    if ( file < 0 )
+        throw std::runtime_error( path + ": not a readable HDF5 file" );
+    return file;
+}
+
+// The first dimension of a dataset (its rows), without reading it.
+inline hsize_t datasetRows( const hid_t file, const std::string& path, const char* name )
 {
     const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
     if ( set < 0 )
@@ -43,10 +52,19 @@ std::vector<T> readDataset( const hid_t file, const std::string& path, const cha
     const hid_t space = H5Dget_space( set );
     hsize_t dims[2] = { 0, 1 };
     H5Sget_simple_extent_dims( space, dims, nullptr );
-    std::vector<T> data( dims[0] * cols );
+    H5Sclose( space );
+    H5Dclose( set );
+    return dims[0];
+}
+
+template <class T>
+std::vector<T> readDataset( const hid_t file, const std::string& path, const char* name, const hid_t type,
+                            const hsize_t cols )
+{
+    std::vector<T> data( datasetRows( file, path, name ) * cols );
+    const hid_t set = H5Dopen2( file, name, H5P_DEFAULT );
     if ( !data.empty() )
         check( H5Dread( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data.data() ), path + ": reading " + name );
-    H5Sclose( space );
     H5Dclose( set );
     return data;
 }
