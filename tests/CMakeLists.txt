@@ -6,6 +6,7 @@ add_executable(kmps_tests
   test_weight.cpp
   test_neighbors.cpp
   test_operators.cpp
+  test_shifting.cpp
   test_ppe.cpp
   test_runs.cpp
   test_surface.cpp

@@ -59,3 +59,45 @@ TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
                 EXPECT_NEAR( l( i, 1 ), 0.0, 1.0e-8 );
             }
 }
+
+// The corrected gradient (not in the paper): exact for a linear field also where the neighborhood is cut (the
+// lattice's top face, its corner), where Eq. 5 gives a fraction of it; on the full lattice it is Eq. 5.
+TYPED_TEST( Operators, CorrectedGradientIsExactWhereTheNeighborhoodIsCut )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+        for ( double re : { 2.0, 2.5 } )
+        {
+            const int n = 9;
+            auto h = test::lattice( dim, n, l0 );
+            const int np = h.size();
+            h.p.resize( np );
+            for ( int i = 0; i < np; ++i )
+                h.p[i] = 3.0 + 2.0 * h.x[3 * i] - 5.0 * h.x[3 * i + 1] + 7.0 * h.x[3 * i + 2];
+            auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, re );
+            const Operator op = makeOperator( WeightKind::Logarithmic, dim, l0, re );
+            Kokkos::View<double* [3], mem> plain( "plain", np ), corrected( "corrected", np );
+            gradient( exec(), op, s.x, s.type, list, s.p, false, plain, np );
+            gradient( exec(), op, s.x, s.type, list, s.p, false, corrected, np, true );
+            const auto g = test::toHostView( plain );
+            const auto gc = test::toHostView( corrected );
+            const int c = n / 2, top = n - 1;
+            auto index = [&]( int i, int j, int k ) { return dim == 3 ? ( k * n + j ) * n + i : j * n + i; };
+            const int up = dim - 1;
+            // (centre, top face, top corner): the vertical axis is the last one.
+            const int interior = dim == 3 ? index( c, c, c ) : index( c, c, 0 );
+            const int face = dim == 3 ? index( c, c, top ) : index( c, top, 0 );
+            const int corner = dim == 3 ? index( 0, c, top ) : index( 0, top, 0 );
+            const double expect[3] = { 2.0, -5.0, dim == 3 ? 7.0 : 0.0 };
+            for ( int a = 0; a < 3; ++a )
+            {
+                EXPECT_NEAR( gc( interior, a ), g( interior, a ), 1.0e-9 ) << dim << "D re " << re;
+                EXPECT_NEAR( gc( face, a ), expect[a], 1.0e-9 ) << dim << "D re " << re << " face, axis " << a;
+                EXPECT_NEAR( gc( corner, a ), expect[a], 1.0e-9 ) << dim << "D re " << re << " corner, axis " << a;
+            }
+            // Eq. 5 at the face sees about half of the vertical gradient: the correction is what makes it exact.
+            EXPECT_LT( std::abs( g( face, up ) / expect[up] ), 0.8 ) << dim << "D re " << re;
+        }
+}

@@ -473,6 +473,11 @@ void printToml( std::ostream& os, const toml::table& table, const std::string& p
 
 const char* sourceName( const SourceKind kind ) { return kind == SourceKind::Standard ? "standard" : "improved"; }
 
+const char* gradientName( const GradientKind kind )
+{
+    return kind == GradientKind::Standard ? "standard" : "corrected";
+}
+
 const char* cgKernelsName( const CGKernels kind )
 {
     switch ( kind )
@@ -558,6 +563,21 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.viscosity = in.quantity( "fluid.viscosity", viscosity_units, "kinematic viscosity", std::nullopt );
     c.gravity = in.vector( "fluid.gravity", dim, acceleration_units, "acceleration", std::nullopt );
 
+    c.preset = in.string( "method.preset", c.preset );
+    if ( c.preset == "stabilised" )
+    {
+        c.pressure_radius = 2.5;
+        c.shifting = 0.03;
+    }
+    else if ( c.preset != "paper" )
+        in.error( "method.preset", "unknown preset '" + c.preset + "' (use paper or stabilised)" );
+    const std::string gradient = in.string( "method.gradient", std::string( "standard" ) );
+    if ( gradient == "standard" )
+        c.gradient = GradientKind::Standard;
+    else if ( gradient == "corrected" )
+        c.gradient = GradientKind::Corrected;
+    else
+        in.error( "method.gradient", "unknown gradient '" + gradient + "' (use standard or corrected)" );
     const std::string weight = in.string( "method.weight", std::string( "log" ) );
     if ( auto kind = weightFromName( weight ) )
         c.weight = *kind;
@@ -580,6 +600,8 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.collision = in.boolean( "method.collision", c.collision );
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
     c.restitution = in.number( "method.restitution", c.restitution );
+    c.shifting = in.number( "method.shifting", c.shifting );
+    c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
     c.neighbor_skin = in.number( "method.neighbor_skin", c.neighbor_skin );
 
@@ -722,6 +744,8 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.surface_threshold", c.surface_threshold, 0.0, 1.0 );
     within( "method.collision_distance", c.collision_distance, 0.0, 1.0 );
     within( "method.restitution", c.restitution, 0.0, 1.0 );
+    within( "method.shifting", c.shifting, 0.0, 1.0 );
+    within( "method.shifting_max_shift", c.shifting_max_shift, 0.0, 0.5 );
     if ( c.compressibility < 0.0 )
         in.error( "method.compressibility", "must not be negative" );
     if ( c.reorder_interval < 0 )
@@ -1064,7 +1088,9 @@ std::string resolvedCaseToml( const Case& c )
     t.insert( "fluid", toml::table{ { "density", withUnit( c.density, "kg/m^3" ) },
                                     { "viscosity", withUnit( c.viscosity, "m^2/s" ) },
                                     { "gravity", vec( c.gravity, "m/s^2" ) } } );
-    t.insert( "method", toml::table{ { "weight", weightName( c.weight ) },
+    t.insert( "method", toml::table{ { "preset", c.preset },
+                                     { "gradient", gradientName( c.gradient ) },
+                                     { "weight", weightName( c.weight ) },
                                      { "source", sourceName( c.source ) },
                                      { "velocity_radius", c.velocity_radius },
                                      { "pressure_radius", c.pressure_radius },
@@ -1076,6 +1102,8 @@ std::string resolvedCaseToml( const Case& c )
                                      { "collision", c.collision },
                                      { "collision_distance", c.collision_distance },
                                      { "restitution", c.restitution },
+                                     { "shifting", c.shifting },
+                                     { "shifting_max_shift", c.shifting_max_shift },
                                      { "reorder_interval", c.reorder_interval },
                                      { "neighbor_skin", c.neighbor_skin } } );
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },

@@ -18,6 +18,14 @@ enum class SourceKind
     Improved, // Eq. 7 of Kakuda et al. (after Kondo & Koshizuka 2011)
 };
 
+// The pressure gradient of stage 4: Eq. 5 as the paper writes it, or with Khayyer & Gotoh's corrective matrix on
+// its consistent part (Operators.hpp), not in the paper.
+enum class GradientKind
+{
+    Standard,
+    Corrected,
+};
+
 // The pressure solver: the paper's scaled CG, or hypre's BoomerAMG-preconditioned CG (where built with hypre).
 enum class PressureSolver
 {
@@ -61,7 +69,11 @@ struct Case
     double viscosity = 0.0; // kinematic viscosity nu [m^2/s]
     Vec3 gravity{ 0.0, 0.0, 0.0 };
 
-    // [method]
+    // [method]. `preset` sets the defaults of the keys below: "paper" is Kakuda et al. as written; "stabilised"
+    // (not in the paper) is the paper's weight and Eq. 7 with pressure_radius = 2.5 and shifting = 0.03, chosen
+    // from still water (README, Validation). A key given in the case overrides its preset.
+    std::string preset = "paper";
+    GradientKind gradient = GradientKind::Standard;
     WeightKind weight = WeightKind::Logarithmic;
     SourceKind source = SourceKind::Improved;
     double velocity_radius = 4.0; // re / l0 for the viscosity Laplacian
@@ -74,6 +86,10 @@ struct Case
     bool collision = true;
     double collision_distance = 0.5; // in l0
     double restitution = 0.2;
+    // Particle shifting (Shifting.hpp), not in the paper: the fraction of a particle's offset from a uniform
+    // arrangement removed per step (0: off), each shift at most shifting_max_shift l0.
+    double shifting = 0.0;
+    double shifting_max_shift = 0.1;
     int reorder_interval = 10; // steps between reorderings of the particles by cell
     double neighbor_skin = 0.25; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
                                 // when a particle has moved half of it (0: rebuilt at every use)
@@ -174,5 +190,6 @@ std::string resolvedCaseToml( const Case& c );
 
 const char* sourceName( SourceKind kind );
 const char* cgKernelsName( CGKernels kind );
+const char* gradientName( GradientKind kind );
 
 } // namespace kmps

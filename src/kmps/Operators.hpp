@@ -11,39 +11,100 @@ namespace kmps
 // Eq. 5:  <grad phi>_i = d/n0 sum_{j != i} (phi_j - phi_hat_i) (r_j - r_i) w_ij / |r_j - r_i|^2,
 // over the neighbors j that carry phi (type != Dummy). With `local_minimum`, phi_hat_i is the smallest phi among
 // i and those neighbors (standard MPS for the pressure: every pair then pushes apart); without, phi_hat_i = phi_i.
+//
+// `corrected` (not in the paper): with phi_j - phi_hat_i = (phi_j - phi_i) + (phi_i - phi_hat_i), the first,
+// consistent part is multiplied by M_i^-1, M_i = d/n0 sum_j w_ij r_ij r_ij^T / r_ij^2 over the same neighbors
+// (Khayyer & Gotoh's corrective matrix: M = I on the full lattice), and the second, the repulsion of Eq. 5, is
+// kept as it is. The gradient of a linear field is then exact also where the neighborhood is cut, at the free
+// surface and in corners, where Eq. 5 gives a fraction of it. Where M_i is nearly singular (det M_i < 0.2^d: a
+// splash with few neighbors; a lattice corner has 0.15 in 2D, 0.026 in 3D) Eq. 5 is kept. The neighbors are those that carry phi, less the wall particles
+// without a pressure unknown (`row_of` < 0: above the water), whose p = 0 is no value of the field.
 template <class ExecutionSpace, class MemorySpace>
 void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
                const Kokkos::View<int*, MemorySpace>& type, const NeighborList<MemorySpace>& list,
                const Kokkos::View<double*, MemorySpace>& phi, const bool local_minimum,
-               const Kokkos::View<double* [3], MemorySpace>& grad, const int n )
+               const Kokkos::View<double* [3], MemorySpace>& grad, const int n, const bool corrected = false,
+               const Kokkos::View<int*, MemorySpace>& row_of = {} )
 {
     const auto offsets = list.offsets;
     const auto neighbors = list.neighbors;
     const WeightKind kind = op.weight;
     const double re = op.re;
     const double coef = op.dim / op.n0;
+    const int dim = op.dim;
+    const double det_min = dim == 3 ? 0.008 : 0.04; // a geometric mean eigenvalue of M of 0.2
     Kokkos::parallel_for(
         "kmps::gradient::eq5", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
+            auto carries = [&]( const int j ) {
+                return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
+            };
             double phi_hat = phi( i );
             if ( local_minimum )
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
                     const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                    if ( type( j ) != Dummy && dx * dx + dy * dy + dz * dz < re * re && phi( j ) < phi_hat )
+                    if ( carries( j ) && dx * dx + dy * dy + dz * dz < re * re && phi( j ) < phi_hat )
                         phi_hat = phi( j );
                 }
-            double g[3] = { 0.0, 0.0, 0.0 };
+            double g[3] = { 0.0, 0.0, 0.0 }, q[3] = { 0.0, 0.0, 0.0 }; // q: sum of (phi_i - phi_hat) terms
+            const double phi_i = phi( i );
+            double m[6] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }; // xx, xy, xz, yy, yz, zz
             forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
                                      [&]( const int j, const double* d, const double r2, const double w ) {
-                                         if ( type( j ) == Dummy || w == 0.0 )
+                                         if ( !carries( j ) || w == 0.0 )
                                              return;
-                                         const double f = ( phi( j ) - phi_hat ) * w / r2;
+                                         if ( !corrected )
+                                         {
+                                             const double f = ( phi( j ) - phi_hat ) * w / r2;
+                                             for ( int a = 0; a < 3; ++a )
+                                                 g[a] += f * d[a];
+                                             return;
+                                         }
+                                         const double f = ( phi( j ) - phi_i ) * w / r2;
+                                         const double fq = ( phi_i - phi_hat ) * w / r2;
                                          for ( int a = 0; a < 3; ++a )
+                                         {
                                              g[a] += f * d[a];
+                                             q[a] += fq * d[a];
+                                         }
+                                         if ( corrected )
+                                         {
+                                             const double c = w / r2;
+                                             m[0] += c * d[0] * d[0];
+                                             m[1] += c * d[0] * d[1];
+                                             m[2] += c * d[0] * d[2];
+                                             m[3] += c * d[1] * d[1];
+                                             m[4] += c * d[1] * d[2];
+                                             m[5] += c * d[2] * d[2];
+                                         }
                                      } );
             for ( int a = 0; a < 3; ++a )
-                grad( i, a ) = coef * g[a];
+                g[a] *= coef;
+            if ( corrected )
+            {
+                for ( int a = 0; a < 6; ++a )
+                    m[a] *= coef;
+                if ( dim == 2 )
+                {
+                    m[2] = m[4] = 0.0;
+                    m[5] = 1.0;
+                }
+                // Cofactors of the symmetric M.
+                const double c00 = m[3] * m[5] - m[4] * m[4], c01 = m[2] * m[4] - m[1] * m[5],
+                             c02 = m[1] * m[4] - m[2] * m[3], c11 = m[0] * m[5] - m[2] * m[2],
+                             c12 = m[1] * m[2] - m[0] * m[4], c22 = m[0] * m[3] - m[1] * m[1];
+                const double det = m[0] * c00 + m[1] * c01 + m[2] * c02;
+                if ( det >= det_min )
+                {
+                    const double h[3] = { g[0], g[1], g[2] };
+                    g[0] = ( c00 * h[0] + c01 * h[1] + c02 * h[2] ) / det;
+                    g[1] = ( c01 * h[0] + c11 * h[1] + c12 * h[2] ) / det;
+                    g[2] = ( c02 * h[0] + c12 * h[1] + c22 * h[2] ) / det;
+                }
+            }
+            for ( int a = 0; a < 3; ++a )
+                grad( i, a ) = corrected ? g[a] + coef * q[a] : g[a];
         } );
 }
 

@@ -8,6 +8,7 @@
 #include <kmps/NeighborList.hpp>
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/ScaledCG.hpp>
+#include <kmps/Shifting.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/Update.hpp>
 
@@ -80,6 +81,7 @@ class Solver : public SolverBase
         , _n_star( "kmps::number_density_predicted", initial.size() )
         , _p_unknowns( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::solution" ), initial.size() )
         , _cg( c.cg_tolerance, c.cg_max_iterations, c.cg_kernels )
+        , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.pressure_radius ) )
     {
         for ( int t : initial.type )
         {
@@ -210,7 +212,8 @@ class Solver : public SolverBase
                     const double pi = r >= 0 ? x_unknown( r ) : 0.0;
                     p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
                 } );
-            correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid );
+            correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
+                     c.gradient == GradientKind::Corrected, row_of );
         } );
 
         _time += dt;
@@ -224,6 +227,16 @@ class Solver : public SolverBase
                 _lists_valid = false;
             } );
         timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        // 5c. Particle shifting (an option, not in the paper), at x^{k+1}; the lists are checked again after.
+        if ( c.shifting > 0.0 )
+        {
+            timed( space, StageTimes::Correction, [&] {
+                const ShiftingParameters shifting{ c.shifting, _shifting_stiffness, _op_pressure.re,
+                                                   c.shifting_max_shift * c.l0, _op_pressure, c.surface_threshold };
+                shiftParticles( space, shifting, _s, _list_pressure, _du, fluid );
+            } );
+            timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        }
         timed( space, StageTimes::Density, [&] { densityAtCurrentPositions( space ); } );
         timed( space, StageTimes::Prediction, [&] { _u_max = maxFluidSpeed( space, _s, fluid ); } );
         if ( _profile )
@@ -602,6 +615,7 @@ class Solver : public SolverBase
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
     std::unique_ptr<HyprePCG> _hypre;
+    double _shifting_stiffness; // K0 of Shifting.hpp
     std::vector<std::int64_t> _probe_ids;
     double _time = 0.0;
     double _u_max = 0.0;

@@ -1,0 +1,93 @@
+// Particle shifting (Shifting.hpp): K0 from the lattice makes a displaced particle go back by the fraction A of
+// its offset; a perfect lattice does not move; free-surface particles do not move; no shift exceeds the cap.
+#include <kmps/Lattice.hpp>
+#include <kmps/Shifting.hpp>
+
+#include "Harness.hpp"
+
+#include <cmath>
+
+using namespace kmps;
+
+template <class ExecutionSpace>
+class Shifting : public ::testing::Test
+{
+};
+TYPED_TEST_SUITE( Shifting, test::Backends, test::BackendName );
+
+TYPED_TEST( Shifting, DisplacedParticleGoesBackByTheFractionA )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+        for ( double rs : { 2.0, 2.5 } )
+            for ( int direction : { 0, 1 } ) // along x, and along the diagonal of the lattice
+            {
+                const int n = 9, c = n / 2;
+                auto h = test::lattice( dim, n, l0 );
+                const int np = h.size();
+                const int i = dim == 3 ? ( c * n + c ) * n + c : c * n + c;
+                const double eps = 1.0e-4 * l0;
+                double e[3] = { 1.0, 0.0, 0.0 };
+                if ( direction == 1 )
+                {
+                    const double f = 1.0 / std::sqrt( double( dim ) );
+                    e[0] = e[1] = f;
+                    e[2] = dim == 3 ? f : 0.0;
+                }
+                for ( int a = 0; a < 3; ++a )
+                    h.x[3 * i + a] += eps * e[a];
+                auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, rs );
+                const double A = 0.25;
+                const ShiftingParameters par{ A,   shiftingStiffness( dim, l0, rs ),
+                                              rs * l0, 0.1 * l0,
+                                              makeOperator( WeightKind::Logarithmic, dim, l0, rs ), 0.97 };
+                Kokkos::View<double* [3], mem> dr( "dr", np );
+                shiftParticles( exec(), par, s, list, dr, np );
+                const auto d = test::toHostView( dr );
+                for ( int a = 0; a < 3; ++a )
+                    EXPECT_NEAR( d( i, a ), -A * eps * e[a], 1.0e-3 * A * eps )
+                        << dim << "D rs " << rs << " direction " << direction << " axis " << a;
+            }
+}
+
+TYPED_TEST( Shifting, LatticeStaysSurfaceStaysCapHolds )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+    {
+        const int n = 9, c = n / 2;
+        auto h = test::lattice( dim, n, l0 );
+        const int np = h.size();
+        // A particle two cells from the faces (its neighborhood full), pushed by 0.3 l0: its shift is capped.
+        const int k = dim == 3 ? ( 2 * n + 2 ) * n + 2 : 2 * n + 2;
+        h.x[3 * k] += 0.3 * l0;
+        auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, 2.0 );
+        const double cap = 0.05 * l0;
+        const ShiftingParameters par{ 1.0, shiftingStiffness( dim, l0, 2.0 ), 2.0 * l0, cap,
+                                      makeOperator( WeightKind::Logarithmic, dim, l0, 2.0 ), 0.97 };
+        Kokkos::View<double* [3], mem> dr( "dr", np );
+        // A copy (a host mirror of a host View would be the View itself).
+        auto before = Kokkos::create_mirror( Kokkos::HostSpace(), s.x );
+        Kokkos::deep_copy( before, s.x );
+        shiftParticles( exec(), par, s, list, dr, np );
+        const auto d = test::toHostView( dr );
+        const auto after = test::toHostView( s.x );
+        const int centre = dim == 3 ? ( c * n + c ) * n + c : c * n + c;
+        const int face = dim == 3 ? ( ( n - 1 ) * n + c ) * n + c : ( n - 1 ) * n + c; // the top face: n < 0.97 n0
+        double len2 = 0.0;
+        for ( int a = 0; a < 3; ++a )
+        {
+            // The centre's neighbors are on the lattice (the pushed particle is out of its reach at rs = 2 l0).
+            EXPECT_NEAR( d( centre, a ), 0.0, 1.0e-14 * l0 ) << dim << "D";
+            EXPECT_EQ( d( face, a ), 0.0 ) << dim << "D";
+            EXPECT_EQ( after( face, a ), before( face, a ) );
+            EXPECT_DOUBLE_EQ( after( k, a ), before( k, a ) + d( k, a ) );
+            len2 += d( k, a ) * d( k, a );
+        }
+        EXPECT_NEAR( std::sqrt( len2 ), cap, 1.0e-12 * l0 ) << dim << "D";
+    }
+}
