@@ -54,11 +54,16 @@ set(validate ${KMPS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/validate.py -
 add_test(NAME validation_front
          COMMAND ${validate} front --out ${validation_out}/front --max-rms 0.06)
 add_test(NAME validation_oscillation
-         COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25)
+         COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25
+                 --min-ratio-stabilised 1.8)
+add_test(NAME validation_front_stabilised
+         COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
+add_test(NAME validation_still_water
+         COMMAND ${validate} stillwater --out ${validation_out}/still_water --min-gain 1.5 --max-bottom-sd 0.03)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
-set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d
-                     PROPERTIES LABELS validation PROCESSORS 2)
+set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d validation_front_stabilised
+                     validation_still_water PROPERTIES LABELS validation PROCESSORS 2)
 
 set(cross ${CMAKE_CURRENT_SOURCE_DIR}/validation/cross_backend.sh $<TARGET_FILE:kmps_cli>)
 if(Kokkos_ENABLE_OPENMP)

@@ -4,6 +4,8 @@
     validate.py front       --kmps BIN --out DIR [--max-rms F]   leading edge vs Martin & Moyce (1952)
     validate.py oscillation --kmps BIN --out DIR [--min-ratio F] probe pressure smoothness per scheme
     validate.py hydrostatic --kmps BIN --out DIR [--max-error F] still water, 2D (and 3D with --3d)
+    validate.py stillwater  --kmps BIN --out DIR [--min-gain G] [--max-bottom-sd F]
+                                                                 2D still water to t = 2 s, paper vs stabilised
     validate.py volume      RUN_DIR                              number density and fluid count drift
     validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
     validate.py all         --kmps BIN --out DIR --figures DIR   everything above, with PNG plots
@@ -45,7 +47,11 @@ SCHEMES = {
     "log": ["method.weight=log", "method.source=standard"],
     "log+eq7": ["method.weight=log", "method.source=improved"],
 }
-LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)"}
+# Not in the paper: kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle
+# shifting), compared beside the paper's three.
+STABILISED = {"stabilised": ["method.preset=stabilised"]}
+LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
+          "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):
@@ -96,15 +102,17 @@ T_PRESSURE = 1.0
 
 
 def dam_break(kmps, out, scheme, t_end):
+    sets = {**SCHEMES, **STABILISED}[scheme]
     return run_kmps(kmps, os.path.join(CASES, "dam_break_2d.toml"), os.path.join(out, f"dam_break_2d_{scheme}"),
-                    SCHEMES[scheme] + [f'time.end="{t_end:.6f} s"', 'output.interval="0.05 s"'])
+                    sets + [f'time.end="{t_end:.6f} s"', 'output.interval="0.05 s"'])
 
 
 def front_time():
     return T_FRONT / math.sqrt(2 * 9.81 / 0.324)
 
 
-def cmd_front(args, schemes=("log+eq7",), t_end=None):
+def cmd_front(args, schemes=None, t_end=None):
+    schemes = schemes or tuple(args.schemes.split(","))
     ok = True
     results = {}
     for s in schemes:
@@ -118,7 +126,7 @@ def cmd_front(args, schemes=("log+eq7",), t_end=None):
         for Tq in (1.0, 2.0, 3.0):
             print(f"      Z at T = {Tq:.0f}: {np.interp(Tq, f['T'], f['Z_connected']):.3f}"
                   f" (shifted to the experiment's clock: {np.interp(Tq - GATE_SHIFT_T, f['T'], f['Z_connected']):.3f})")
-        if args.max_rms is not None and s == "log+eq7" and rms > args.max_rms:
+        if args.max_rms is not None and s in args.schemes.split(",") and rms > args.max_rms:
             print(f"FAIL: RMS relative error {100 * rms:.2f} % above {100 * args.max_rms:.1f} %")
             ok = False
     return ok, results
@@ -137,7 +145,7 @@ def oscillation(run, probe, t_max=None, window=20):
 
 def cmd_oscillation(args, runs=None):
     if runs is None:
-        runs = {s: dam_break(args.kmps, args.out, s, T_PRESSURE) for s in ("standard", "log+eq7")}
+        runs = {s: dam_break(args.kmps, args.out, s, T_PRESSURE) for s in ("standard", "log+eq7", "stabilised")}
     # Schemes are compared over the time they all ran (a blown-up run stops early).
     t_common = min(read_csv(os.path.join(run, "probes.csv"))["t"][-1] for run in runs.values())
     print(f"oscillation measured over 0 <= t <= {t_common:.3f} s")
@@ -155,15 +163,17 @@ def cmd_oscillation(args, runs=None):
             values = {pr: oscillation(run, pr, t_all) for pr in ("floor_particle", "wall_particle")}
             print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in values.items()))
     ok = True
-    if "standard" in table and "log+eq7" in table:
+    for scheme, limit in (("log+eq7", args.min_ratio), ("stabilised", args.min_ratio_stabilised)):
+        if "standard" not in table or scheme not in table:
+            continue
         for pr in ("floor_particle", "wall_particle"):
-            if table["standard"][pr] == 0.0 or table["log+eq7"][pr] == 0.0:
+            if table["standard"][pr] == 0.0 or table[scheme][pr] == 0.0:
                 print(f"oscillation at {pr}: no pressure there before t = {t_common:.3f} s, not compared")
                 continue
-            ratio = table["standard"][pr] / table["log+eq7"][pr]
-            print(f"oscillation ratio standard / improved at {pr}: {ratio:.2f}")
-            if args.min_ratio is not None and ratio < args.min_ratio:
-                print(f"FAIL: the improved scheme is not smoother than standard MPS by {args.min_ratio}x at {pr}")
+            ratio = table["standard"][pr] / table[scheme][pr]
+            print(f"oscillation ratio standard / {scheme} at {pr}: {ratio:.2f}")
+            if limit is not None and ratio < limit:
+                print(f"FAIL: {LABELS[scheme]} is not smoother than standard MPS by {limit}x at {pr}")
                 ok = False
     return ok, table
 
@@ -212,6 +222,94 @@ def cmd_hydrostatic(args):
             print(f"FAIL: hydrostatic error above {100 * args.max_error:.1f} %")
             ok = False
     return ok, out
+
+
+def still_water_series(run, depth, l0, vertical):
+    """Per frame (issue 8's definitions, fluid only): time, RMS speed [m/s], bottom pressure error (the fluid
+    within 1.5 l0 of the floor against rho g (H - their mean height)), depth profile RMS (y < H - 2.5 l0, over
+    rho g H) and the free surface's range (highest particle per column of width l0) in l0."""
+    import h5py
+
+    rho_g = 1000.0 * 9.81
+    rows = []
+    for f in sorted(glob.glob(os.path.join(run, "frames", "*.h5"))):
+        h = h5py.File(f, "r")
+        fluid = h["type"][:] == 0
+        x = h["position"][:][fluid]
+        u = h["velocity"][:][fluid]
+        p = h["pressure"][:][fluid]
+        y = x[:, vertical]
+        near = y < 1.5 * l0
+        ref = rho_g * (depth - np.mean(y[near]))
+        interior = y < depth - 2.5 * l0
+        columns = {}
+        keys = np.floor(x[:, 0] / l0).astype(int) if vertical == 1 else (
+            np.floor(x[:, 0] / l0).astype(int) * 100000 + np.floor(x[:, 1] / l0).astype(int))
+        for k, yy in zip(keys, y):
+            columns[k] = max(columns.get(k, -1e30), yy)
+        tops = np.array(list(columns.values()))
+        rows.append((h.attrs["time"], math.sqrt(np.mean(np.sum(u ** 2, axis=1))), (np.mean(p[near]) - ref) / ref,
+                     math.sqrt(np.mean((p[interior] - rho_g * (depth - y[interior])) ** 2)) / (rho_g * depth),
+                     (tops.max() - tops.min()) / l0))
+    return np.array(rows[1:])  # frame 0 is the initial state (p = 0)
+
+
+STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
+                 "corrected": ["method.preset=stabilised", "method.gradient=corrected"]}
+
+
+def cmd_stillwater(args):
+    """2D still water (H = 0.3 m, l0 = 0.012 m) to t = 2 s for the paper's scheme, the stabilised preset and the
+    stabilised preset with the corrected gradient; --min-gain: the paper's final RMS speed over the stabilised
+    one at least this; --max-bottom-sd: the stabilised bottom error's sd over the frames t >= 0.5 s at most this."""
+    series = {}
+    for name, sets in STILL_SCHEMES.items():
+        run = run_kmps(args.kmps, os.path.join(CASES, "still_water_2d.toml"),
+                       os.path.join(args.out, f"still_water_2d_{name}"),
+                       sets + ['time.end="2 s"', 'output.interval="0.05 s"', "output.surface=false"])
+        r = still_water_series(run, 0.3, 0.012, 1)
+        series[name] = r
+        late = r[r[:, 0] >= 0.5 - 1e-9]
+        first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
+        last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+        print(f"still water 2D {name:10s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
+              f" 1.5-2 s {1000 * last:.1f}, growth {last / first:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
+              f" sd {100 * late[:, 2].std():.2f} %; depth profile {100 * late[:, 3].mean():.2f} % RMS;"
+              f" surface range {late[:, 4].mean():.2f} l0 (means over t >= 0.5 s)")
+    ok = True
+    gain = series["paper"][-1, 1] / series["stabilised"][-1, 1]
+    print(f"still water 2D: the paper's RMS speed at 2 s over the stabilised one: {gain:.2f}")
+    if args.min_gain is not None and gain < args.min_gain:
+        print(f"FAIL: the stabilised preset is not {args.min_gain}x stiller than the paper's scheme")
+        ok = False
+    sd = series["stabilised"][series["stabilised"][:, 0] >= 0.5 - 1e-9, 2].std()
+    if args.max_bottom_sd is not None and sd > args.max_bottom_sd:
+        print(f"FAIL: the stabilised bottom pressure's sd over frames {100 * sd:.2f} % above {100 * args.max_bottom_sd} %")
+        ok = False
+    return ok, series
+
+
+def plot_still_water(series, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for name, r in series.items():
+        axes[0].plot(r[:, 0], 1000 * r[:, 1], label=LABELS.get(name, "paper (log + Eq. 7)"))
+        axes[1].plot(r[:, 0], 100 * r[:, 2], label=LABELS.get(name, "paper (log + Eq. 7)"))
+    axes[0].axhline(10, color="k", ls=":", lw=0.8, label="goal 10 mm/s")
+    axes[0].set_ylabel("RMS fluid speed [mm/s]")
+    axes[1].set_ylabel("bottom pressure error [%]")
+    axes[1].set_ylim(-60, 60)
+    for ax in axes:
+        ax.set_xlabel("t [s]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("2D still water, H = 0.3 m, l0 = 0.012 m")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
 
 
 def volume(run, n0):
@@ -315,9 +413,9 @@ def cmd_front3d(args):
 
 def cmd_all(args):
     os.makedirs(args.figures, exist_ok=True)
-    ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES), t_end=T_PRESSURE)
+    ok_f, fronts = cmd_front(args, schemes=tuple(SCHEMES) + tuple(STABILISED), t_end=T_PRESSURE)
     plot_front(fronts, os.path.join(args.figures, "front_2d.png"))
-    runs = {s: fronts[s][0] for s in SCHEMES}
+    runs = {s: fronts[s][0] for s in fronts}
     ok_o, _ = cmd_oscillation(args, runs)
     plot_pressure(runs, os.path.join(args.figures, "pressure_2d.png"))
     args.three_d = True
@@ -325,12 +423,15 @@ def cmd_all(args):
     plot_hydrostatic(hydro, os.path.join(args.figures, "hydrostatic.png"))
     args.run = runs["log+eq7"]
     cmd_volume(args)
-    return ok_f and ok_o and ok_h, None
+    ok_s, still = cmd_stillwater(args)
+    plot_still_water(still, os.path.join(args.figures, "still_water_2d.png"))
+    return ok_f and ok_o and ok_h and ok_s, None
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "volume", "all", "front3d"])
+    ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "stillwater", "volume", "all",
+                                        "front3d"])
     ap.add_argument("run", nargs="?", help="run directory (volume)")
     ap.add_argument("--kmps", default=os.path.join(TOP, "build", "bin", "kmps"))
     ap.add_argument("--out", default=os.path.join(TOP, "output", "validation"))
@@ -338,10 +439,16 @@ def main():
     ap.add_argument("--max-rms", type=float, default=None)
     ap.add_argument("--min-ratio", type=float, default=None)
     ap.add_argument("--max-error", type=float, default=None)
+    ap.add_argument("--schemes", default="log+eq7", help="front: comma-separated schemes (" +
+                    ", ".join(list(SCHEMES) + list(STABILISED)) + ")")
+    ap.add_argument("--min-ratio-stabilised", type=float, default=None)
+    ap.add_argument("--min-gain", type=float, default=None)
+    ap.add_argument("--max-bottom-sd", type=float, default=None)
     ap.add_argument("--3d", dest="three_d", action="store_true")
     args = ap.parse_args()
     ok, _ = {"front": cmd_front, "oscillation": cmd_oscillation, "hydrostatic": cmd_hydrostatic,
-             "volume": cmd_volume, "all": cmd_all, "front3d": cmd_front3d}[args.command](args)
+             "stillwater": cmd_stillwater, "volume": cmd_volume, "all": cmd_all,
+             "front3d": cmd_front3d}[args.command](args)
     sys.exit(0 if ok else 1)
 
 
