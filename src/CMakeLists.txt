@@ -49,3 +49,11 @@ target_link_libraries(kmps_cli PRIVATE kmps)
 target_compile_definitions(kmps_cli PRIVATE KMPS_VERSION="${PROJECT_VERSION}" KMPS_GIT_HASH="${KMPS_GIT_HASH}"
                                             KMPS_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 target_compile_options(kmps_cli PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+
+# The distributed building blocks (KMPS_ENABLE_MPI): particles across ranks on Cabana, the distributed PPE.
+if(KMPS_ENABLE_MPI)
+  add_library(kmps_mpi STATIC kmps/mpi/Decomposition.cpp)
+  target_link_libraries(kmps_mpi PUBLIC kmps Cabana::Core MPI::MPI_CXX)
+  target_compile_definitions(kmps_mpi PUBLIC KMPS_HAVE_MPI)
+  target_compile_options(kmps_mpi PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+endif()
