@@ -13,12 +13,13 @@ target_link_libraries(kmps_mpi_decompose PRIVATE kmps_mpi)
 target_compile_options(kmps_mpi_decompose PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 # Open MPI wants --oversubscribe to start more ranks than cores, and --allow-run-as-root in containers run as root.
+execute_process(COMMAND ${MPIEXEC_EXECUTABLE} --version OUTPUT_VARIABLE _mpiexec_version ERROR_QUIET)
 set(_flags "")
-if(MPI_CXX_LIBRARY_VERSION_STRING MATCHES "Open MPI")
+if(_mpiexec_version MATCHES "Open MPI|OpenRTE")
   set(_flags --oversubscribe --allow-run-as-root)
 endif()
-set(KMPS_MPIEXEC_FLAGS "${_flags}" CACHE STRING "Flags for ${MPIEXEC_EXECUTABLE} in the MPI tests")
-set(mpirun ${MPIEXEC_EXECUTABLE} ${KMPS_MPIEXEC_FLAGS} ${MPIEXEC_PREFLAGS})
+set(KMPS_MPIEXEC_EXTRA_FLAGS "" CACHE STRING "More flags for ${MPIEXEC_EXECUTABLE} in the MPI tests")
+set(mpirun ${MPIEXEC_EXECUTABLE} ${_flags} ${KMPS_MPIEXEC_EXTRA_FLAGS} ${MPIEXEC_PREFLAGS})
 
 set(env "OMP_NUM_THREADS=1;OMP_PROC_BIND=false")
 foreach(np 1 2 3 4)
