@@ -218,3 +218,44 @@ TEST( CaseCorpus, ShippedCasesPass )
         EXPECT_EQ( kmps::checkMemory( c, false, 64.0 * 1024 * 1048576.0 ), "" ) << entry.path();
     }
 }
+
+// method.preset: "paper" is the case as written; "stabilised" moves the defaults of the pressure radius and the
+// shifting; a key given beside the preset wins; an unknown preset, gradient or shifting is refused by key.
+TEST( CasePreset, PaperStabilisedAndOverrides )
+{
+    const std::string path = cases + "/dam_break_2d.toml";
+    const auto paper = kmps::readCase( path );
+    EXPECT_EQ( paper.preset, "paper" );
+    EXPECT_EQ( paper.pressure_radius, 2.0 );
+    EXPECT_EQ( paper.shifting, 0.0 );
+    EXPECT_EQ( paper.gradient, kmps::GradientKind::Standard );
+    const auto stabilised = kmps::readCase( path, { "method.preset=stabilised" } );
+    EXPECT_EQ( stabilised.pressure_radius, 2.5 );
+    EXPECT_EQ( stabilised.shifting, 0.03 );
+    EXPECT_EQ( stabilised.beta, paper.beta );
+    const auto mixed = kmps::readCase(
+        path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected" } );
+    EXPECT_EQ( mixed.pressure_radius, 2.1 );
+    EXPECT_EQ( mixed.shifting, 0.03 );
+    EXPECT_EQ( mixed.gradient, kmps::GradientKind::Corrected );
+    // The resolved case reads back to the same case.
+    const std::string toml = kmps::resolvedCaseToml( mixed );
+    EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( toml, "resolved" ) ), toml );
+    for ( const auto& [set, expect] : { std::pair{ "method.preset=fast", "unknown preset 'fast'" },
+                                        std::pair{ "method.gradient=smooth", "unknown gradient 'smooth'" },
+                                        std::pair{ "method.shifting=1.5", "method.shifting" } } )
+    {
+        try
+        {
+            kmps::readCase( path, { set } );
+            ADD_FAILURE() << set << " was accepted";
+        }
+        catch ( const kmps::CaseError& e )
+        {
+            EXPECT_NE( std::string( e.what() ).find( expect ), std::string::npos ) << e.what();
+            EXPECT_NE( std::string( e.what() ).find( std::string( set ).substr( 0, std::string( set ).find( '=' ) ) ),
+                       std::string::npos )
+                << e.what();
+        }
+    }
+}
