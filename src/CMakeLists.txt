@@ -1,6 +1,6 @@
 # The case reader uses toml++, which nvcc cannot parse (marzer/tomlplusplus#213): it is compiled for the host
 # alone and sees no Kokkos header.
-add_library(kmps_case STATIC kmps/Case.cpp)
+add_library(kmps_case STATIC kmps/io/Case.cpp)
 target_include_directories(kmps_case PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(kmps_case PRIVATE tomlplusplus::tomlplusplus)
 set_target_properties(kmps_case PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -24,12 +24,12 @@ if(KMPS_HAVE_HYPRE)
 endif()
 
 add_library(kmps
-  kmps/Bench.cpp
-  kmps/Checkpoint.cpp
-  kmps/Compare.cpp
+  kmps/io/Bench.cpp
+  kmps/io/Checkpoint.cpp
+  kmps/io/Compare.cpp
   kmps/Geometry.cpp
-  kmps/Output.cpp
-  kmps/Run.cpp
+  kmps/io/Output.cpp
+  kmps/io/Run.cpp
   kmps/Solver.cpp
   kmps/SolverSerial.cpp
   kmps/SolverOpenMP.cpp

@@ -1,7 +1,7 @@
 // The case reader on its own (no Kokkos needed): shortest round-trip numbers, the particle count from the
 // geometry against the particles generated, the memory check, and the malformed-case corpus through `kmps run`.
-#include <kmps/Case.hpp>
-#include <kmps/Format.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Format.hpp>
 #include <kmps/Geometry.hpp>
 
 #include <gtest/gtest.h>

@@ -1,8 +1,8 @@
 // Whole runs through the solver: still water (hydrostatics), the 2D dam break, reproducibility, and a frame
 // written to HDF5 and read back.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Geometry.hpp>
-#include <kmps/Output.hpp>
+#include <kmps/io/Output.hpp>
 #include <kmps/Solver.hpp>
 
 #include "Harness.hpp"

@@ -1,11 +1,11 @@
 // kmps: the command line. Everything is checked (arguments, case, output directory) before Kokkos starts and
 // before anything is written.
-#include <kmps/Bench.hpp>
-#include <kmps/Case.hpp>
-#include <kmps/Checkpoint.hpp>
-#include <kmps/Compare.hpp>
+#include <kmps/io/Bench.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Checkpoint.hpp>
+#include <kmps/io/Compare.hpp>
 #include <kmps/KokkosCompat.hpp>
-#include <kmps/Run.hpp>
+#include <kmps/io/Run.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/render/Render.hpp>
 

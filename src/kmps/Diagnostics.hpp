@@ -1,7 +1,7 @@
 #pragma once
 // What a run reports every step, read from the particle state: the leading edge of the fluid and the pressure
 // at probe points.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/Particles.hpp>
 

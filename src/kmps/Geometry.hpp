@@ -1,7 +1,7 @@
 #pragma once
 // The initial particles of a case: a box tank (wall layers, then dummy layers) open at the top, and blocks of
 // water, all on one lattice of spacing l0 whose cells are centred at (i + 1/2) l0.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Particles.hpp>
 
 namespace kmps

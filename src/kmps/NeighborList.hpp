@@ -11,7 +11,7 @@
 // A list built with a radius re + skin serves every use at radius re while no particle has moved by half the skin
 // since it was built (verletListValid below): the extra pairs carry a zero weight, so the sums are those of an
 // exact list (up to the order of the terms, which follows the cells at the time of the build).
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
 #include <algorithm>

@@ -5,7 +5,7 @@
 // where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
 // particles have p = 0 and no row. The matrix is symmetric positive definite.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Particles.hpp>

@@ -8,7 +8,7 @@
 //    pay for. (One team is one GPU block, so not for GPUs.)
 //  - "kokkos-kernels": Kokkos Kernels' spmv, dot, axpby and mult, seven calls per iteration.
 // "auto" (the default) is single-launch on CPU backends and three-kernel on GPUs.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
 #include <KokkosBlas1_axpby.hpp>

@@ -1,7 +1,7 @@
 #pragma once
 // The MPS solver behind a small virtual base, so that the backend is chosen at run time by name.
-#include <kmps/Case.hpp>
-#include <kmps/Checkpoint.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Checkpoint.hpp>
 #include <kmps/Diagnostics.hpp>
 #include <kmps/Particles.hpp>
 #include <kmps/ScaledCG.hpp>

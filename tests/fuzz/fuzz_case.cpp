@@ -2,7 +2,7 @@
 // is read), without a solver. A CaseError is the expected answer to bad input; anything else, a crash, a
 // sanitizer report or a hang (-timeout) is a bug. A case that is accepted must also resolve to a TOML text that
 // reads back to the same case.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 
 #include <cstddef>
 #include <cstdint>

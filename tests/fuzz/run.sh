@@ -14,8 +14,8 @@ cxx=$(command -v clang++ || command -v clang++-14 || true)
 mkdir -p "$out/corpus" "$out/seeds"
 out=$(cd "$out" && pwd)
 bin=$out/fuzz_case
-srcs=("$top/tests/fuzz/fuzz_case.cpp" "$top/src/kmps/Case.cpp")
-if [ ! -x "$bin" ] || [ -n "${KMPS_FUZZ_TOML_HEADER_ONLY:-}" ] || [ -n "$(find "${srcs[@]}" "$top/src/kmps/Case.hpp" "$top/src/kmps/Format.hpp" -newer "$bin")" ]; then
+srcs=("$top/tests/fuzz/fuzz_case.cpp" "$top/src/kmps/io/Case.cpp")
+if [ ! -x "$bin" ] || [ -n "${KMPS_FUZZ_TOML_HEADER_ONLY:-}" ] || [ -n "$(find "${srcs[@]}" "$top/src/kmps/io/Case.hpp" "$top/src/kmps/io/Format.hpp" -newer "$bin")" ]; then
   echo "fuzz: building $bin"
   if [ "${KMPS_FUZZ_TOML_HEADER_ONLY:-0}" = 1 ]; then toml=(-DTOML_HEADER_ONLY=1); else toml=(-DTOML_HEADER_ONLY=0 -DTOML_SHARED_LIB=1 -ltomlplusplus); fi
   nice -n 19 "$cxx" -std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined \

@@ -1,6 +1,6 @@
 #pragma once
 // What the MPI tests share: the backend, the cases, and the whole particle set gathered onto every rank.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Geometry.hpp>
 #include <kmps/mpi/DistributedParticles.hpp>
 

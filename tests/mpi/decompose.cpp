@@ -1,6 +1,6 @@
 // kmps_mpi_decompose CASE.toml [--set KEY=VALUE ...]: the block decomposition of a case's domain box over the
 // ranks of mpirun, one line per rank; a rank count the case cannot use is refused with its message (exit 2).
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/mpi/Decomposition.hpp>
 
 #include <Kokkos_Core.hpp>

@@ -4,7 +4,7 @@
 // neighbor skin). Every block is at least one such cell wide along each axis, so that a particle's neighbors within
 // the halo width are owned by its own block or by one of the 3^d blocks around it: ghosts come from neighbors only.
 // A rank count that cannot give every rank a cell along each axis is refused (DecompositionError).
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 
 #include <Kokkos_Core.hpp>
 #include <mpi.h>

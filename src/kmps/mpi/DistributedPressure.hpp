@@ -4,7 +4,7 @@
 // (an exclusive scan of the row counts) plus the local row. A row's columns are local: [0, rows) the owned
 // unknowns, [rows, rows + ghost_columns) the unknowns among the ghosts, whose values a column halo brings from
 // their owners (through the particle halo of DistributedParticles) before each product.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>

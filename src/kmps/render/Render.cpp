@@ -1,7 +1,7 @@
 #include <kmps/render/Render.hpp>
 
-#include <kmps/Case.hpp>
-#include <kmps/Output.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Output.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/render/Image.hpp>
 #include <kmps/render/MeshExport.hpp>

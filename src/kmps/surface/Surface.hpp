@@ -2,7 +2,7 @@
 // The free surface of a frame, computed from the particle state alone (a writer-side component: it reads a
 // snapshot, never the solver): the colour field of the fluid particles on a grid covering them plus a kernel
 // radius and a grid spacing (so that it closes), and its iso-surface (3D) or iso-line (2D), on the run's backend.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Particles.hpp>
 #include <kmps/surface/Mesh.hpp>
 

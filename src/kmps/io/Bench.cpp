@@ -1,4 +1,4 @@
-#include <kmps/Bench.hpp>
+#include <kmps/io/Bench.hpp>
 #include <kmps/Geometry.hpp>
 #include <kmps/Solver.hpp>
 

@@ -1,5 +1,5 @@
-#include <kmps/Compare.hpp>
-#include <kmps/Output.hpp>
+#include <kmps/io/Compare.hpp>
+#include <kmps/io/Output.hpp>
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,6 @@
 #include <kmps/Geometry.hpp>
-#include <kmps/Output.hpp>
-#include <kmps/Run.hpp>
+#include <kmps/io/Output.hpp>
+#include <kmps/io/Run.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/surface/Surface.hpp>
 

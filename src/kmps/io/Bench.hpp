@@ -1,6 +1,6 @@
 #pragma once
 // `kmps bench`: a case run through the solver's own step with every stage fenced and timed, no output files.
-#include <kmps/Case.hpp>
+#include <kmps/io/Case.hpp>
 
 #include <string>
 

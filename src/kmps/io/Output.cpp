@@ -1,6 +1,6 @@
-#include <kmps/Output.hpp>
+#include <kmps/io/Output.hpp>
 
-#include <kmps/impl/Hdf5.hpp>
+#include <kmps/io/Hdf5.hpp>
 
 #include <cstdio>
 #include <cstdlib>

@@ -1,7 +1,7 @@
 #pragma once
 // A run: case -> particles -> step loop -> writers, in an output directory.
-#include <kmps/Case.hpp>
-#include <kmps/Checkpoint.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Checkpoint.hpp>
 
 #include <string>
 

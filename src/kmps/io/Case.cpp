@@ -1,5 +1,5 @@
-#include <kmps/Case.hpp>
-#include <kmps/Format.hpp>
+#include <kmps/io/Case.hpp>
+#include <kmps/io/Format.hpp>
 
 #include <toml++/toml.h>
 

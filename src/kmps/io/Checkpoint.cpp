@@ -1,6 +1,6 @@
-#include <kmps/Checkpoint.hpp>
+#include <kmps/io/Checkpoint.hpp>
 
-#include <kmps/impl/Hdf5.hpp>
+#include <kmps/io/Hdf5.hpp>
 
 #include <cstdio>
 #include <filesystem>
