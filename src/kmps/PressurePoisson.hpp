@@ -103,43 +103,26 @@ class PressureAssembly
             unknowns );
         _system.unknowns = unknowns;
 
-        // Row lengths (diagonal + unknown neighbors within re), then their offsets.
-        const double re2 = op.re * op.re;
-        Kokkos::parallel_scan(
-            "kmps::ppe::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns + 1 ),
-            KOKKOS_LAMBDA( const int r, int& sum, const bool final ) {
-                int count = 0;
-                if ( r < unknowns )
-                {
-                    const int i = particle_of( r );
-                    count = 1;
-                    for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-                    {
-                        const int j = neighbors( k );
-                        const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                        if ( row_of( j ) >= 0 && dx * dx + dy * dy + dz * dz < re2 )
-                            ++count;
-                    }
-                }
-                if ( final )
-                    row_map( r ) = sum;
-                sum += count;
-            } );
-        int nnz = 0;
-        Kokkos::deep_copy( space, nnz, Kokkos::subview( row_map, unknowns ) );
-        space.fence();
-        if ( static_cast<int>( _entries.extent( 0 ) ) < nnz )
+        // One pass over the neighbor rows fills each matrix row into a slot of its own that the neighbor list's
+        // offsets bound (row r of particle i has at most 1 + the length of list row i entries, and starts at
+        // offsets(i) + r: the slots of successive rows never overlap); a scan of the row lengths and a pack then
+        // make the CSR. (A count pass first walked every row twice.)
+        const std::size_t scratch = list.neighbors.extent( 0 ) + rows;
+        if ( _scratch_entries.extent( 0 ) < scratch )
         {
-            const int capacity = nnz + nnz / 4;
-            _entries = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::entries" ), capacity );
-            _values = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::values" ), capacity );
+            _scratch_entries =
+                int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::scratch_entries" ), scratch );
+            _scratch_values = double_view(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::scratch_values" ), scratch );
         }
-        const auto entries = _entries;
-        const auto values = _values;
+        const auto scratch_entries = _scratch_entries;
+        const auto scratch_values = _scratch_values;
+        const auto length = _row_length;
         const auto b = _b;
 
         const WeightKind kind = op.weight;
         const double re = op.re;
+        const double re2 = re * re;
         const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
         const double diag_shift = par.compressibility / ( dt * dt );
         const SourceKind source = par.source;
@@ -148,7 +131,7 @@ class PressureAssembly
             "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
             KOKKOS_LAMBDA( const int r ) {
                 const int i = particle_of( r );
-                const int diag_slot = row_map( r );
+                const int diag_slot = offsets( i ) + r;
                 int e = diag_slot + 1;
                 double diag = 0.0;
                 forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
@@ -160,15 +143,43 @@ class PressureAssembly
                                              const int column = row_of( j );
                                              if ( column < 0 )
                                                  return; // a surface neighbor: p_j = 0
-                                             entries( e ) = column;
-                                             values( e ) = -w;
+                                             scratch_entries( e ) = column;
+                                             scratch_values( e ) = -w;
                                              ++e;
                                          } );
-                entries( diag_slot ) = r;
-                values( diag_slot ) = diag + diag_shift;
+                scratch_entries( diag_slot ) = r;
+                scratch_values( diag_slot ) = diag + diag_shift;
+                length( r ) = e - diag_slot;
                 b( r ) = source == SourceKind::Standard
                              ? standardSource( n_star( i ), n0, dt )
                              : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
+            } );
+        int nnz = 0;
+        Kokkos::parallel_scan(
+            "kmps::ppe::row_map", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns + 1 ),
+            KOKKOS_LAMBDA( const int r, int& sum, const bool final ) {
+                const int count = r < unknowns ? length( r ) : 0;
+                if ( final )
+                    row_map( r ) = sum;
+                sum += count;
+            },
+            nnz );
+        if ( static_cast<int>( _entries.extent( 0 ) ) < nnz )
+        {
+            const int capacity = nnz + nnz / 4;
+            _entries = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::entries" ), capacity );
+            _values = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::values" ), capacity );
+        }
+        const auto entries = _entries;
+        const auto values = _values;
+        Kokkos::parallel_for(
+            "kmps::ppe::pack", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ), KOKKOS_LAMBDA( const int r ) {
+                const int from = offsets( particle_of( r ) ) + r, to = row_map( r );
+                for ( int k = 0; k < row_map( r + 1 ) - to; ++k )
+                {
+                    entries( to + k ) = scratch_entries( from + k );
+                    values( to + k ) = scratch_values( from + k );
+                }
             } );
         const auto range = Kokkos::make_pair( 0, nnz );
         _system.A = typename system_type::matrix( "kmps::ppe::matrix", unknowns, unknowns, nnz,
@@ -183,8 +194,9 @@ class PressureAssembly
     const system_type& system() const { return _system; }
     std::size_t bytes() const
     {
-        return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _entries.span() ) +
-               sizeof( double ) * ( _values.span() + _b.span() );
+        return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _row_length.span() +
+                                 _entries.span() + _scratch_entries.span() ) +
+               sizeof( double ) * ( _values.span() + _scratch_values.span() + _b.span() );
     }
 
   private:
@@ -196,13 +208,14 @@ class PressureAssembly
         {
             _particle_of = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::particle_of" ), rows );
             _row_map = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::row_map" ), rows + 1 );
+            _row_length = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::row_length" ), rows );
             _b = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::source" ), rows );
         }
     }
 
     system_type _system;
-    int_view _row_of, _particle_of, _row_map, _entries;
-    double_view _values, _b;
+    int_view _row_of, _particle_of, _row_map, _row_length, _entries, _scratch_entries;
+    double_view _values, _scratch_values, _b;
 };
 
 } // namespace kmps
