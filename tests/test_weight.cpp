@@ -28,11 +28,11 @@ TEST( Weight, Formulas )
 }
 
 // The inlined log that vectorized rows use: within 1 ulp of the math library's over the range the log weight
-// needs (re^2 / r^2 from 1 to 1e16, the floor), and exact at 1, where the weight must vanish.
+// needs (r^2 / re^2 from the floor 1e-16 to 1) and beyond, and exact at 1, where the weight must vanish.
 TEST( Weight, InlinedLogWithinOneUlp )
 {
     std::mt19937_64 rng( 7 );
-    std::uniform_real_distribution<double> exponent( std::log( std::sqrt( 0.5 ) ), std::log( 1.0e16 ) );
+    std::uniform_real_distribution<double> exponent( std::log( 1.0e-17 ), std::log( 1.0e16 ) );
     double worst = 0.0;
     for ( int k = 0; k < 200000; ++k )
     {
@@ -40,10 +40,10 @@ TEST( Weight, InlinedLogWithinOneUlp )
         const double exact = std::log( x );
         const double ulp = std::nextafter( std::fabs( exact ), 1.0e300 ) - std::fabs( exact );
         if ( exact != 0.0 )
-            worst = std::max( worst, std::fabs( logAboveHalfSqrt2( x ) - exact ) / ulp );
+            worst = std::max( worst, std::fabs( logOfPositive( x ) - exact ) / ulp );
     }
     EXPECT_LE( worst, 1.0 );
-    EXPECT_EQ( logAboveHalfSqrt2( 1.0 ), 0.0 );
+    EXPECT_EQ( logOfPositive( 1.0 ), 0.0 );
     EXPECT_EQ( logWeightOfSquared( 4.0, 4.0, 1.0e-16 ), 0.0 ) << "zero at re";
     EXPECT_EQ( logWeightOfSquared( 9.0, 4.0, 1.0e-16 ), 0.0 ) << "zero beyond re";
     EXPECT_NEAR( logWeightOfSquared( 1.0, 4.0, 1.0e-16 ), std::log( 2.0 ), 1.0e-15 );
