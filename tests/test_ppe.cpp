@@ -88,6 +88,36 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         const auto& system = ppe.assemble( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
         const int m = system.unknowns;
 
+        // The weights kept by the number density (as the solver passes them) give the same matrix, to the bit,
+        // as the assembly's own, also on a list with a skin (pairs beyond re).
+        {
+            NeighborSearch<exec, mem> skin_search( domainBox( c ), dim, 2.3 * c.l0 );
+            NeighborList<mem> skin_list;
+            skin_search.build( exec(), s.x, s.n, skin_list );
+            Kokkos::View<double*, mem> n_skin( "n_skin", s.n ), weights( "weights", skin_list.neighbors.extent( 0 ) );
+            numberDensity( exec(), op, s.x, skin_list, n_skin, s.n, weights );
+            PressureAssembly<exec, mem> computed, stored;
+            const auto& a = computed.assemble( exec(), op, par, dt, s.x, s.type, skin_list, n_skin, n_skin, n_skin, s.n );
+            const auto& w = stored.assemble( exec(), op, par, dt, s.x, s.type, skin_list, n_skin, n_skin, n_skin, s.n,
+                                             weights );
+            ASSERT_EQ( a.unknowns, w.unknowns );
+            ASSERT_GT( a.unknowns, 100 );
+            const int u = a.unknowns;
+            const auto ra = test::toHostView( a.A.graph.row_map ), rw = test::toHostView( w.A.graph.row_map );
+            const auto ea = test::toHostView( a.A.graph.entries ), ew = test::toHostView( w.A.graph.entries );
+            const auto va = test::toHostView( a.A.values ), vw = test::toHostView( w.A.values );
+            const auto ba = test::toHostView( a.b ), bw = test::toHostView( w.b );
+            for ( int r = 0; r <= u; ++r )
+                ASSERT_EQ( ra( r ), rw( r ) ) << "row " << r;
+            for ( int k = 0; k < ra( u ); ++k )
+            {
+                ASSERT_EQ( ea( k ), ew( k ) ) << "entry " << k;
+                ASSERT_EQ( va( k ), vw( k ) ) << "entry " << k;
+            }
+            for ( int r = 0; r < u; ++r )
+                ASSERT_EQ( ba( r ), bw( r ) ) << "row " << r;
+        }
+
         // One row per unknown: the particles that carry a pressure (not dummy) and are not on the surface.
         const auto nh = test::toHostView( n_star );
         const auto row_of = test::toHostView( system.row_of );

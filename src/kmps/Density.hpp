@@ -7,17 +7,35 @@
 namespace kmps
 {
 
-// The list may have been built with a larger radius than op.re: w is zero beyond re.
+// The list may have been built with a larger radius than op.re: w is zero beyond re. With `weights` (as long as the
+// list's neighbors), each entry's w_ij is kept there for the PPE assembly at the same positions, -1 for the pairs at
+// re or beyond: the assembly then takes no logarithm of its own.
 template <class ExecutionSpace, class MemorySpace>
 void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
                     const NeighborList<MemorySpace>& list, const Kokkos::View<double*, MemorySpace>& density,
-                    const int n )
+                    const int n, const Kokkos::View<double*, MemorySpace>& weights = {} )
 {
     ScopedRegion region( "kmps::density" );
     const auto offsets = list.offsets;
     const auto neighbors = list.neighbors;
     const WeightKind kind = op.weight;
     const double re = op.re;
+    if ( weights.extent( 0 ) > 0 )
+    {
+        const double re2 = re * re;
+        Kokkos::parallel_for(
+            "kmps::density::number_density_weights", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            KOKKOS_LAMBDA( const int i ) {
+                double sum = 0.0;
+                forEachWeightedEntry( kind, re, offsets, neighbors, x, i,
+                                      [&]( const int k, const int, const double*, const double r2, const double w ) {
+                                          sum += w;
+                                          weights( k ) = r2 < re2 ? w : -1.0;
+                                      } );
+                density( i ) = sum;
+            } );
+        return;
+    }
     Kokkos::parallel_for(
         "kmps::density::number_density", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
         KOKKOS_LAMBDA( const int i ) {

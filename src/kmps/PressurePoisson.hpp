@@ -68,12 +68,13 @@ class PressureAssembly
     using int_view = Kokkos::View<int*, MemorySpace>;
     using double_view = Kokkos::View<double*, MemorySpace>;
 
-    // Rows are considered for the list's rows (fluid and wall); every other particle has p = 0.
+    // Rows are considered for the list's rows (fluid and wall); every other particle has p = 0. `weights`, where
+    // given, are the list's w_ij at x as numberDensity() keeps them (-1 at re and beyond); else they are computed.
     const system_type& assemble( const ExecutionSpace& space, const Operator& op, const PressureParameters& par,
                                  const double dt, const Kokkos::View<double* [3], MemorySpace>& x,
                                  const int_view& type, const NeighborList<MemorySpace>& list,
                                  const double_view& n_star, const double_view& n_k, const double_view& n_prev,
-                                 const int n )
+                                 const int n, const double_view& weights = {} )
     {
         ScopedRegion region( "kmps::ppe::assemble" );
         const int rows = list.rows;
@@ -127,6 +128,7 @@ class PressureAssembly
         const double diag_shift = par.compressibility / ( dt * dt );
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
+        const bool stored = weights.extent( 0 ) > 0;
         Kokkos::parallel_for(
             "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
             KOKKOS_LAMBDA( const int r ) {
@@ -134,19 +136,32 @@ class PressureAssembly
                 const int diag_slot = offsets( i ) + r;
                 int e = diag_slot + 1;
                 double diag = 0.0;
-                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
-                                         [&]( const int j, const double*, const double r2, const double w_ij ) {
-                                             if ( type( j ) == Dummy || r2 >= re2 )
-                                                 return;
-                                             const double w = coef * w_ij;
-                                             diag += w;
-                                             const int column = row_of( j );
-                                             if ( column < 0 )
-                                                 return; // a surface neighbor: p_j = 0
-                                             scratch_entries( e ) = column;
-                                             scratch_values( e ) = -w;
-                                             ++e;
-                                         } );
+                // One term of the row: a neighbor within re that carries a pressure.
+                auto term = [&]( const int j, const double w_ij ) {
+                    if ( type( j ) == Dummy )
+                        return;
+                    const double w = coef * w_ij;
+                    diag += w;
+                    const int column = row_of( j );
+                    if ( column < 0 )
+                        return; // a surface neighbor: p_j = 0
+                    scratch_entries( e ) = column;
+                    scratch_values( e ) = -w;
+                    ++e;
+                };
+                if ( stored )
+                    for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                    {
+                        const double w_ij = weights( k );
+                        if ( w_ij >= 0.0 )
+                            term( neighbors( k ), w_ij );
+                    }
+                else
+                    forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                                             [&]( const int j, const double*, const double r2, const double w_ij ) {
+                                                 if ( r2 < re2 )
+                                                     term( j, w_ij );
+                                             } );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diag + diag_shift;
                 length( r ) = e - diag_slot;

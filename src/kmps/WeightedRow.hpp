@@ -11,10 +11,10 @@ namespace kmps
 // chunks whose weights are computed in one loop of their own, which the compiler vectorizes (the log weight's log
 // is most of the cost of a 4 l0 row in 3D); the sums that f forms keep the list order, so the result is that of
 // the plain loop, which GPUs run.
+// forEachWeightedEntry is the same with the list entry k of each neighbor first: f(k, j, d, r2, w).
 template <class Offsets, class Neighbors, class Positions, class F>
-KOKKOS_INLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, const double re, const Offsets& offsets,
-                                                     const Neighbors& neighbors, const Positions& x, const int i,
-                                                     F&& f )
+KOKKOS_INLINE_FUNCTION void forEachWeightedEntry( const WeightKind kind, const double re, const Offsets& offsets,
+                                                  const Neighbors& neighbors, const Positions& x, const int i, F&& f )
 {
     const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
     const int begin = offsets( i ), end = offsets( i + 1 );
@@ -24,7 +24,7 @@ KOKKOS_INLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, cons
         const int j = neighbors( k );
         const double d[3] = { x( j, 0 ) - xi, x( j, 1 ) - yi, x( j, 2 ) - zi };
         const double r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-        f( j, d, r2, weightOfSquared( kind, r2, re ) );
+        f( k, j, d, r2, weightOfSquared( kind, r2, re ) );
     }
 #else
     constexpr int chunk = 16;
@@ -52,10 +52,21 @@ KOKKOS_INLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, cons
         {
             const int j = neighbors( k0 + q );
             const double d[3] = { x( j, 0 ) - xi, x( j, 1 ) - yi, x( j, 2 ) - zi };
-            f( j, d, r2[q], w[q] );
+            f( k0 + q, j, d, r2[q], w[q] );
         }
     }
 #endif
+}
+
+template <class Offsets, class Neighbors, class Positions, class F>
+KOKKOS_INLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, const double re, const Offsets& offsets,
+                                                     const Neighbors& neighbors, const Positions& x, const int i,
+                                                     F&& f )
+{
+    forEachWeightedEntry( kind, re, offsets, neighbors, x, i,
+                          [&]( const int, const int j, const double* d, const double r2, const double w ) {
+                              f( j, d, r2, w );
+                          } );
 }
 
 } // namespace kmps

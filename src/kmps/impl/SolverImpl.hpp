@@ -169,7 +169,12 @@ class Solver : public SolverBase
         // 1-2 again at the predicted positions, for the pressure radius: n*.
         timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
         timed( space, StageTimes::Density, [&] {
-            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, pressure_rows );
+            // The weights w_ij at x*, kept for the assembly (room for the list as it may grow).
+            if ( _pair_weights.extent( 0 ) < _list_pressure.neighbors.extent( 0 ) )
+                _pair_weights = Kokkos::View<double*, memory>(
+                    Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::pair_weights" ),
+                    _list_pressure.neighbors.extent( 0 ) );
+            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, pressure_rows, _pair_weights );
         } );
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
@@ -179,7 +184,7 @@ class Solver : public SolverBase
         const auto x_unknown = _p_unknowns;
         timed( space, StageTimes::Assembly, [&] {
             const auto& system = _ppe.assemble( space, _op_pressure, par, dt, _s.x, _s.type, _list_pressure, _n_star,
-                                                _s.density, _s.density_prev, n );
+                                                _s.density, _s.density_prev, n, _pair_weights );
             const auto particle_of = system.particle_of;
             Kokkos::parallel_for(
                 "kmps::ppe::warm_start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, system.unknowns ),
@@ -476,7 +481,7 @@ class Solver : public SolverBase
         for ( const auto* l : { &_list_velocity, &_list_pressure } )
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
-             viewBytes( _n_star ) + viewBytes( _p_unknowns );
+             viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
         b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes();
         return b;
     }
@@ -611,7 +616,7 @@ class Solver : public SolverBase
     vector_view _x_ref;
     bool _lists_valid = false;
     vector_view _lap_u, _grad_p, _du;
-    Kokkos::View<double*, memory> _n_star, _p_unknowns;
+    Kokkos::View<double*, memory> _n_star, _p_unknowns, _pair_weights;
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
     std::unique_ptr<HyprePCG> _hypre;
