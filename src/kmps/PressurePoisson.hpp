@@ -35,6 +35,21 @@ double improvedSource( const double n_star, const double n_k, const double n_pre
     return numerator / ( dt * dt * n0 );
 }
 
+// One neighbor j (within re) of the row of unknown i, by the row formula above: w = coef w_ij goes on the
+// diagonal when j carries a pressure (fluid or wall, not dummy), and -w into j's column unless p_j = 0 there
+// (column < 0: a free-surface neighbor). The one place both assemblies (single rank, mpi/) take a term from.
+template <class Emit>
+KOKKOS_INLINE_FUNCTION void pressureRowTerm( const int type_j, const int column, const double coef, const double w_ij,
+                                             double& diag, Emit&& emit )
+{
+    if ( type_j == Dummy )
+        return;
+    const double w = coef * w_ij;
+    diag += w;
+    if ( column >= 0 )
+        emit( column, -w );
+}
+
 struct PressureParameters
 {
     SourceKind source;
@@ -138,16 +153,11 @@ class PressureAssembly
                 double diag = 0.0;
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
-                    if ( type( j ) == Dummy )
-                        return;
-                    const double w = coef * w_ij;
-                    diag += w;
-                    const int column = row_of( j );
-                    if ( column < 0 )
-                        return; // a surface neighbor: p_j = 0
-                    scratch_entries( e ) = column;
-                    scratch_values( e ) = -w;
-                    ++e;
+                    pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
+                        scratch_entries( e ) = column;
+                        scratch_values( e ) = v;
+                        ++e;
+                    } );
                 };
                 if ( stored )
                     for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )

@@ -232,16 +232,14 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
             double diag = 0.0;
             forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
                                      [&]( const int j, const double*, const double r2, const double w_ij ) {
-                                         if ( type( j ) == Dummy || r2 >= re2 )
+                                         if ( r2 >= re2 )
                                              return;
-                                         const double w = coef * w_ij;
-                                         diag += w;
-                                         const int column = column_of( j );
-                                         if ( column < 0 )
-                                             return; // a surface neighbor: p_j = 0
-                                         entries( e ) = column;
-                                         values( e ) = -w;
-                                         ++e;
+                                         pressureRowTerm( type( j ), column_of( j ), coef, w_ij, diag,
+                                                          [&]( const int column, const double v ) {
+                                                              entries( e ) = column;
+                                                              values( e ) = v;
+                                                              ++e;
+                                                          } );
                                      } );
             entries( diag_slot ) = r;
             values( diag_slot ) = diag + diag_shift;
