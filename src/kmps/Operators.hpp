@@ -19,13 +19,16 @@ namespace kmps
 // surface and in corners, where Eq. 5 gives a fraction of it. Where M_i is nearly singular (det M_i < 0.2^d: a
 // splash with few neighbors; a lattice corner has 0.15 in 2D, 0.026 in 3D) Eq. 5 is kept. The neighbors are those that carry phi, less the wall particles
 // without a pressure unknown (`row_of` < 0: above the water), whose p = 0 is no value of the field.
+// `kept`: the weights numberDensity kept for this list at these positions (none: computed here).
 template <class ExecutionSpace, class MemorySpace>
 void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
                const Kokkos::View<int*, MemorySpace>& type, const NeighborList<MemorySpace>& list,
                const Kokkos::View<double*, MemorySpace>& phi, const bool local_minimum,
                const Kokkos::View<double* [3], MemorySpace>& grad, const int n, const bool corrected = false,
-               const Kokkos::View<int*, MemorySpace>& row_of = {} )
+               const Kokkos::View<int*, MemorySpace>& row_of = {},
+               const Kokkos::View<double*, MemorySpace>& kept = {} )
 {
+    const bool use_kept = kept.extent( 0 ) > 0;
     const auto offsets = list.offsets;
     const auto neighbors = list.neighbors;
     const WeightKind kind = op.weight;
@@ -50,8 +53,7 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
             double g[3] = { 0.0, 0.0, 0.0 }, q[3] = { 0.0, 0.0, 0.0 }; // q: sum of (phi_i - phi_hat) terms
             const double phi_i = phi( i );
             double m[6] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }; // xx, xy, xz, yy, yz, zz
-            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
-                                     [&]( const int j, const double* d, const double r2, const double w ) {
+            const auto term = [&]( const int j, const double* d, const double r2, const double w ) {
                                          if ( !carries( j ) || w == 0.0 )
                                              return;
                                          if ( !corrected )
@@ -78,7 +80,11 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                                              m[4] += c * d[1] * d[2];
                                              m[5] += c * d[2] * d[2];
                                          }
-                                     } );
+                                     };
+            if ( use_kept )
+                forEachKeptWeight( offsets, neighbors, x, kept, i, term );
+            else
+                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i, term );
             for ( int a = 0; a < 3; ++a )
                 g[a] *= coef;
             if ( corrected )

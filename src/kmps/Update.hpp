@@ -111,16 +111,17 @@ void collide( const ExecutionSpace& space, const double distance, const double r
 }
 
 // u = u* - (dt/rho0) <grad p>,  x = x* - (dt^2/rho0) <grad p>, for fluid particles (Eq. 5 at the predicted
-// positions, with the local minimum pressure; `corrected`: see gradient(); row_of: the PPE's unknowns).
+// positions, with the local minimum pressure; `corrected`: see gradient(); row_of: the PPE's unknowns; `kept`: the
+// weights n* kept at these positions, or none).
 template <class ExecutionSpace, class MemorySpace>
 void correct( const ExecutionSpace& space, const Operator& op, const double density, const double dt,
               Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
               const Kokkos::View<double* [3], MemorySpace>& grad_p, const int rows, const bool corrected,
-              const Kokkos::View<int*, MemorySpace>& row_of )
+              const Kokkos::View<int*, MemorySpace>& row_of, const Kokkos::View<double*, MemorySpace>& kept = {} )
 {
     {
         ScopedRegion region( "kmps::gradient" );
-        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of );
+        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of, kept );
     }
     ScopedRegion region( "kmps::update::correct" );
     const auto x = s.x;

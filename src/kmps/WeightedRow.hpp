@@ -69,4 +69,21 @@ KOKKOS_INLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, cons
                           } );
 }
 
+// The same row with the weights an earlier pass kept at the same positions (numberDensity's `weights`: w_ij, or -1
+// for a pair at re or beyond): f(j, d, r2, w), w = 0 for those. No weight is computed again, and since d, r2 and w
+// are those of forEachWeightedNeighbor, so is every sum f forms.
+template <class Offsets, class Neighbors, class Positions, class Weights, class F>
+KOKKOS_INLINE_FUNCTION void forEachKeptWeight( const Offsets& offsets, const Neighbors& neighbors, const Positions& x,
+                                               const Weights& kept, const int i, F&& f )
+{
+    const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
+    for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+    {
+        const int j = neighbors( k );
+        const double d[3] = { x( j, 0 ) - xi, x( j, 1 ) - yi, x( j, 2 ) - zi };
+        const double w = kept( k );
+        f( j, d, d[0] * d[0] + d[1] * d[1] + d[2] * d[2], w > 0.0 ? w : 0.0 );
+    }
+}
+
 } // namespace kmps

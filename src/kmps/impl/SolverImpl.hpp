@@ -217,8 +217,9 @@ class Solver : public SolverBase
                     const double pi = r >= 0 ? x_unknown( r ) : 0.0;
                     p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
                 } );
+            // Eq. 5 at x*, where n* kept the weights of the same list.
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
-                     c.gradient == GradientKind::Corrected, row_of );
+                     c.gradient == GradientKind::Corrected, row_of, _pair_weights );
         } );
 
         _time += dt;
