@@ -2,6 +2,7 @@
 #include <kmps/Density.hpp>
 #include <kmps/Geometry.hpp>
 #include <kmps/NeighborList.hpp>
+#include <kmps/Operators.hpp>
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/HyprePCG.hpp>
 #include <kmps/ScaledCG.hpp>
@@ -12,6 +13,7 @@
 #include <Eigen/SparseCore>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 using namespace kmps;
@@ -116,6 +118,30 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
             }
             for ( int r = 0; r < u; ++r )
                 ASSERT_EQ( ba( r ), bw( r ) ) << "row " << r;
+
+            // And the same weights give Eq. 5's gradient to the bit (plain and corrected, with the local minimum
+            // as the correction stage takes it), on a pressure field with walls and dummies in the rows.
+            Kokkos::View<double*, mem> phi( "phi", s.n );
+            const auto x = s.x;
+            Kokkos::parallel_for(
+                Kokkos::RangePolicy<exec>( 0, s.n ), KOKKOS_LAMBDA( const int i ) {
+                    phi( i ) = 1000.0 * ( 0.3 - x( i, dim - 1 ) ) + 50.0 * x( i, 0 ) * x( i, 0 );
+                } );
+            for ( const bool corrected : { false, true } )
+            {
+                Kokkos::View<double* [3], mem> g_computed( "g_computed", s.n ), g_kept( "g_kept", s.n );
+                gradient( exec(), op, s.x, s.type, skin_list, phi, true, g_computed, s.n, corrected, a.row_of );
+                gradient( exec(), op, s.x, s.type, skin_list, phi, true, g_kept, s.n, corrected, a.row_of, weights );
+                const auto gc = test::toHostView( g_computed ), gk = test::toHostView( g_kept );
+                double largest = 0.0;
+                for ( int i = 0; i < s.n; ++i )
+                    for ( int d = 0; d < 3; ++d )
+                    {
+                        ASSERT_EQ( gc( i, d ), gk( i, d ) ) << "particle " << i << " axis " << d;
+                        largest = std::max( largest, std::abs( gc( i, d ) ) );
+                    }
+                EXPECT_GT( largest, 100.0 ); // a gradient was computed at all
+            }
         }
 
         // One row per unknown: the particles that carry a pressure (not dummy) and are not on the surface.
