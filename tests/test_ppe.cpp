@@ -195,6 +195,45 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         const Eigen::VectorXd reference = eigen.solve( rhs );
         ASSERT_EQ( eigen.info(), Eigen::Success );
 
+        // The single-launch CG's product by slices of 8 rows is the CRS product to the bit, p.Ap included (row
+        // order within each part), for teams of 1, 2, 3 and 5 threads (parts whose rows are not a multiple of 8,
+        // an empty last part).
+        {
+            Kokkos::View<double*, mem> pv( "pv", m ), q_rows( "q_rows", m ), q_slices( "q_slices", m );
+            Kokkos::parallel_for(
+                Kokkos::RangePolicy<exec>( 0, m ), KOKKOS_LAMBDA( const int i ) { pv( i ) = 1.0 + 0.37 * ( i % 11 ); } );
+            const CrsRows<decltype( system.A.graph.row_map ), decltype( system.A.graph.entries ),
+                          decltype( system.A.values )>
+                crs{ system.A.graph.row_map, system.A.graph.entries, system.A.values };
+            for ( const int parts : { 1, 2, 3, 5 } )
+            {
+                ScaledCG<exec, mem> cg( 1.0e-8, 100 );
+                cg.sliceRows( exec(), system.A, parts );
+                const SlicedRows<mem> sliced = cg.slicedRows();
+                ASSERT_EQ( sliced.parts, parts );
+                Kokkos::View<double*, mem> dots_rows( "dots_rows", parts ), dots_slices( "dots_slices", parts );
+                const int per = sliced.rows_per_part, slices_per_part = sliced.slices_per_part;
+                const int rows = m;
+                Kokkos::parallel_for(
+                    Kokkos::RangePolicy<exec>( 0, parts ), KOKKOS_LAMBDA( const int t ) {
+                        double by_rows = 0.0, by_slices = 0.0;
+                        for ( int i = t * per; i < ( t + 1 ) * per && i < rows; ++i )
+                            by_rows += cgProductRow( crs, pv, q_rows, i );
+                        for ( int c = t * slices_per_part; c < ( t + 1 ) * slices_per_part; ++c )
+                            cgProductSlice( sliced, pv, q_slices, c, by_slices );
+                        dots_rows( t ) = by_rows;
+                        dots_slices( t ) = by_slices;
+                    } );
+                const auto qr = test::toHostView( q_rows ), qs = test::toHostView( q_slices );
+                const auto dr = test::toHostView( dots_rows ), ds = test::toHostView( dots_slices );
+                for ( int i = 0; i < m; ++i )
+                    ASSERT_EQ( qr( i ), qs( i ) ) << dim << "D, " << parts << " parts, row " << i;
+                for ( int t = 0; t < parts; ++t )
+                    ASSERT_EQ( dr( t ), ds( t ) ) << dim << "D, " << parts << " parts, part " << t;
+                EXPECT_NE( qr( m / 2 ), 0.0 );
+            }
+        }
+
         // Both implementations of the scaled CG, from a zero and from a warm start.
         for ( auto kernels : { CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
             for ( double start : { 0.0, 1000.0 } )
