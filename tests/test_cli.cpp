@@ -19,9 +19,10 @@ struct Result
     std::string output;
 };
 
-Result run( const std::string& args )
+// kmps ARGS, with the environment assignments `env` ("NAME=VALUE ...") in front.
+Result run( const std::string& args, const std::string& env = "" )
 {
-    const std::string cmd = std::string( KMPS_EXE ) + " " + args + " 2>&1";
+    const std::string cmd = env + ( env.empty() ? "" : " " ) + std::string( KMPS_EXE ) + " " + args + " 2>&1";
     std::FILE* pipe = popen( cmd.c_str(), "r" );
     std::string out;
     char buf[4096];
@@ -104,6 +105,28 @@ TEST_F( Cli, SetOverrideIsValidatedToo )
     EXPECT_EQ( r.code, 2 );
     EXPECT_NE( r.output.find( "unknown weight 'cubic'" ), std::string::npos ) << r.output;
     EXPECT_FALSE( fs::exists( dir / "out" ) );
+}
+
+// Started by an MPI launcher as several ranks (the variables Open MPI's mpirun and Hydra set in every rank):
+// refused before anything is written; one rank is a normal run.
+TEST_F( Cli, SeveralMpiRanksAreRefused )
+{
+    const std::string case_file = std::string( KMPS_CASES_DIR ) + "/dam_break_2d.toml";
+    for ( const std::string variable : { "OMPI_COMM_WORLD_SIZE", "PMI_SIZE" } )
+        for ( const std::string command : { "run", "bench" } )
+        {
+            const Result r = run( command + " " + case_file +
+                                      ( command == "run" ? " --output-dir " + ( dir / "out" ).string() : "" ),
+                                  variable + "=4" );
+            EXPECT_EQ( r.code, 2 ) << r.output;
+            EXPECT_NE( r.output.find( command + ": started as 4 MPI ranks (" + variable + "=4)" ), std::string::npos )
+                << r.output;
+            EXPECT_FALSE( fs::exists( dir / "out" ) );
+        }
+    const Result one =
+        run( "run " + case_file + " --steps 2 --output-dir " + ( dir / "one" ).string(), "OMPI_COMM_WORLD_SIZE=1" );
+    EXPECT_EQ( one.code, 0 ) << one.output;
+    EXPECT_TRUE( fs::exists( dir / "one" / "steps.csv" ) );
 }
 
 TEST_F( Cli, EarlierRunIsNotOverwritten )

@@ -12,11 +12,13 @@
 #include <Kokkos_Core.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace
@@ -74,6 +76,21 @@ int fail( const std::string& message )
 {
     std::fprintf( stderr, "kmps: %s\n", message.c_str() );
     return 2;
+}
+
+// The rank count an MPI launcher gave this process, from the variable it sets in every rank (Open MPI's mpirun,
+// MPICH's and Intel MPI's Hydra, MVAPICH), or 1: `kmps run` and `kmps bench` run a case on one rank, and N ranks
+// of them would each run the whole case into the same output directory.
+std::pair<long, std::string> launchedRanks()
+{
+    for ( const char* name : { "OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "MV2_COMM_WORLD_SIZE" } )
+        if ( const char* v = std::getenv( name ) )
+        {
+            const long n = std::strtol( v, nullptr, 10 );
+            if ( n > 1 )
+                return { n, std::string( name ) + "=" + v };
+        }
+    return { 1, "" };
 }
 
 void banner( const std::string& backend )
@@ -187,6 +204,11 @@ int main( int argc, char* argv[] )
     if ( args[0] != "run" && args[0] != "bench" )
         return fail( "unknown command '" + args[0] + "' (use run, bench, compare or render; see kmps --help)" );
     const bool bench = args[0] == "bench";
+    if ( const auto [ranks, variable] = launchedRanks(); ranks > 1 )
+        return fail( args[0] + ": started as " + std::to_string( ranks ) + " MPI ranks (" + variable +
+                     "); kmps runs a case on one rank, and each rank would run all of it" +
+                     ( bench ? "" : ", into the same output directory" ) +
+                     ". Start it without mpirun (README: The MPI variant)" );
 
     kmps::RunOptions options;
     options.program = argv[0];
