@@ -129,6 +129,39 @@ TEST_F( Cli, SeveralMpiRanksAreRefused )
     EXPECT_TRUE( fs::exists( dir / "one" / "steps.csv" ) );
 }
 
+// The 2D dam break with no headroom above its 0.96 m tank: the run-up on the far wall throws particles over the top
+// from t = 0.68 s. By default they are removed, reported, counted in steps.csv, and the run (and a restart from its
+// checkpoint, which has fewer particles than the case makes) goes on; with tank.on_escape = "stop" it is a
+// blow-up (exit 3).
+TEST_F( Cli, ParticlesThatLeaveTheDomainAreRemoved )
+{
+    const std::string case_file = std::string( KMPS_CASES_DIR ) + "/dam_break_2d.toml";
+    const std::string sets = " --set tank.headroom='\"0 m\"' --set time.end='\"0.69 s\"'";
+    const Result r = run( "run " + case_file + sets + " --output-dir " + ( dir / "run" ).string() );
+    ASSERT_EQ( r.code, 0 ) << r.output;
+    EXPECT_TRUE( std::regex_search( r.output, std::regex( "fluid particles left the domain \\(ids [0-9]+.*removed" ) ) )
+        << r.output;
+    std::istringstream steps( readFile( ( dir / "run" / "steps.csv" ).string() ) );
+    std::string line;
+    std::getline( steps, line );
+    ASSERT_EQ( line.substr( line.rfind( ',' ) + 1 ), "escaped" );
+    long escaped = 0;
+    while ( std::getline( steps, line ) )
+        escaped += std::stol( line.substr( line.rfind( ',' ) + 1 ) );
+    EXPECT_GT( escaped, 0 );
+    EXPECT_NE( r.output.find( std::to_string( escaped ) + " fluid particles left the domain and were removed" ),
+               std::string::npos )
+        << r.output;
+
+    const Result more = run( "run --restart " + ( dir / "run" ).string() + " --set time.end='\"0.695 s\"'" );
+    EXPECT_EQ( more.code, 0 ) << more.output;
+
+    const Result stop =
+        run( "run " + case_file + sets + " --set tank.on_escape=stop --output-dir " + ( dir / "stop" ).string() );
+    EXPECT_EQ( stop.code, 3 ) << stop.output;
+    EXPECT_NE( stop.output.find( "left the domain" ), std::string::npos ) << stop.output;
+}
+
 TEST_F( Cli, EarlierRunIsNotOverwritten )
 {
     const auto out = dir / "out";

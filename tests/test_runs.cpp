@@ -213,12 +213,40 @@ TYPED_TEST( Runs, BlowUpsAreCaughtInTheirStep )
         solver->restore( s );
         expectBlowUp( *solver, { "non-finite", "ids " + std::to_string( s.id[0] ), "step 2" } );
     }
+    // A fluid particle put far outside the tank: a blow-up with tank.on_escape = "stop"; by default it is
+    // reported by the step and taken out, and the run goes on without it.
+    {
+        auto solver = fresh( caseFile( "dam_break_2d.toml", { "tank.on_escape=stop" } ) );
+        SolverState s = solver->state();
+        s.x[3 * 5] = -10.0;
+        solver->restore( s );
+        expectBlowUp( *solver, { "left the domain", "ids " + std::to_string( s.id[5] ) } );
+    }
     {
         auto solver = fresh( c );
         SolverState s = solver->state();
         s.x[3 * 5] = -10.0;
         solver->restore( s );
-        expectBlowUp( *solver, { "left the domain", "ids " + std::to_string( s.id[5] ) } );
+        const StepInfo info = solver->step();
+        ASSERT_EQ( info.escaped, std::vector<std::int64_t>{ s.id[5] } );
+        auto rest = withoutParticles( test::backendName<TypeParam>(), c, *solver, info.escaped );
+        ASSERT_EQ( rest->numParticles(), initial.size() - 1 );
+        EXPECT_EQ( rest->time(), solver->time() );
+        // Every other particle as it was, and the run goes on from there.
+        const HostParticles before = solver->snapshot(), after = rest->snapshot();
+        for ( int i = 0, k = 0; i < before.size(); ++i )
+        {
+            if ( before.id[i] == s.id[5] )
+                continue;
+            ASSERT_EQ( after.id[k], before.id[i] );
+            for ( int a = 0; a < 3; ++a )
+                ASSERT_EQ( after.x[3 * k + a], before.x[3 * i + a] ) << "particle id " << before.id[i];
+            ++k;
+        }
+        const StepInfo next = rest->step();
+        EXPECT_TRUE( next.escaped.empty() );
+        EXPECT_TRUE( next.cg.converged );
+        EXPECT_EQ( countFluid( rest->snapshot() ), countFluid( initial ) - 1 );
     }
     // A CG capped at one iteration: the third unconverged step in a row is the failure.
     {

@@ -3,6 +3,7 @@
 // 2D as well (z = 0), so that the kernels and writers have one layout.
 #include <Kokkos_Core.hpp>
 
+#include <algorithm>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -105,10 +106,27 @@ HostParticles toHost( const Particles<MemorySpace>& d, const int dim )
     h.density.resize( size );
     h.type.resize( size );
     h.id.resize( size );
-    // Ids are 0..n-1: each particle goes to the slot of its id.
+    // In the order of the ids: each particle goes to the slot of its id while the ids are 0..n-1, and to the rank
+    // of its id once some particles have left the run (tank.on_escape).
+    std::vector<std::size_t> slot( size );
+    bool dense = true;
     for ( int i = 0; i < size; ++i )
     {
-        const auto s = static_cast<std::size_t>( id( i ) );
+        slot[i] = static_cast<std::size_t>( id( i ) );
+        dense = dense && id( i ) >= 0 && id( i ) < size;
+    }
+    if ( !dense )
+    {
+        std::vector<int> order( size );
+        for ( int i = 0; i < size; ++i )
+            order[i] = i;
+        std::sort( order.begin(), order.end(), [&]( int a, int b ) { return id( a ) < id( b ); } );
+        for ( int k = 0; k < size; ++k )
+            slot[order[k]] = static_cast<std::size_t>( k );
+    }
+    for ( int i = 0; i < size; ++i )
+    {
+        const auto s = slot[i];
         for ( int k = 0; k < 3; ++k )
         {
             h.x[3 * s + k] = x( i, k );

@@ -2,6 +2,8 @@
 
 #include <Kokkos_Core.hpp>
 
+#include <algorithm>
+
 namespace kmps
 {
 
@@ -59,6 +61,55 @@ std::unique_ptr<SolverBase> createSolver( const std::string& backend, const Case
     }
     throw std::invalid_argument( "unknown backend '" + backend + "' (use serial, openmp or cuda; enabled: " +
                                  enabled + ")" );
+}
+
+HostParticles particlesOf( const SolverState& s )
+{
+    HostParticles h;
+    h.dim = s.dim;
+    h.x = s.x;
+    h.u = s.u;
+    h.p = s.p;
+    h.density = s.density;
+    h.type = s.type;
+    h.id = s.id;
+    return h;
+}
+
+std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const Case& c, const SolverBase& solver,
+                                              const std::vector<std::int64_t>& ids )
+{
+    const SolverState all = solver.state();
+    std::vector<std::int64_t> gone( ids );
+    std::sort( gone.begin(), gone.end() );
+    SolverState kept = all;
+    kept.x.clear();
+    kept.u.clear();
+    kept.x_ref.clear();
+    kept.p.clear();
+    kept.density.clear();
+    kept.density_prev.clear();
+    kept.type.clear();
+    kept.id.clear();
+    for ( int i = 0; i < all.size(); ++i )
+    {
+        if ( std::binary_search( gone.begin(), gone.end(), all.id[i] ) )
+            continue;
+        for ( int a = 0; a < 3; ++a )
+        {
+            kept.x.push_back( all.x[3 * i + a] );
+            kept.u.push_back( all.u[3 * i + a] );
+            kept.x_ref.push_back( all.x_ref[3 * i + a] );
+        }
+        kept.p.push_back( all.p[i] );
+        kept.density.push_back( all.density[i] );
+        kept.density_prev.push_back( all.density_prev[i] );
+        kept.type.push_back( all.type[i] );
+        kept.id.push_back( all.id[i] );
+    }
+    auto next = createSolver( backend, c, particlesOf( kept ) );
+    next->restore( kept );
+    return next;
 }
 
 } // namespace kmps

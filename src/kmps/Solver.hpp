@@ -22,6 +22,9 @@ struct StepInfo
     double u_max = 0.0; // largest fluid speed after the step [m/s]
     int unknowns = 0;   // pressure unknowns of the PPE
     SolveInfo cg;
+    // Fluid particles that left the domain in this step (ids), with tank.on_escape = "remove": the caller takes
+    // them out (withoutParticles); until then they are still in the solver.
+    std::vector<std::int64_t> escaped;
 };
 
 // Wall time per stage [s], summed over the steps taken while profiling was on (each stage fenced).
@@ -92,5 +95,13 @@ std::vector<std::string> enabledBackends();
 
 // Throws std::invalid_argument, saying how to enable it, for a backend not compiled in.
 std::unique_ptr<SolverBase> createSolver( const std::string& backend, const Case& c, const HostParticles& initial );
+
+// A solver that goes on from `solver`'s state without the particles `ids` (fluid particles that left the domain):
+// the same state for every other particle, the neighbor lists rebuilt without them.
+std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const Case& c, const SolverBase& solver,
+                                              const std::vector<std::int64_t>& ids );
+
+// The particles of a state, as a solver is built from them.
+HostParticles particlesOf( const SolverState& s );
 
 } // namespace kmps

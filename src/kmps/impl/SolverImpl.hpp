@@ -256,15 +256,18 @@ class Solver : public SolverBase
         s.unknowns = unknowns;
         s.cg = info;
         _unconverged = info.converged ? 0 : _unconverged + 1;
-        checkHealth( space, info );
+        s.escaped = checkHealth( space, info );
         return s;
     }
 
     // The failures a run must not go on from, each found in the step it happens and named with the particles
     // (ids) it concerns: a non-finite position, velocity or pressure; a fluid particle outside the domain; a
     // runaway speed; a non-finite CG residual; the CG at its cap for solver.max_unconverged_steps steps running.
-    void checkHealth( const ExecutionSpace& space, const SolveInfo& info )
+    // With tank.on_escape = "remove", fluid particles outside the domain (with a finite state) are no failure: their
+    // ids are returned, for the caller to take them out.
+    std::vector<std::int64_t> checkHealth( const ExecutionSpace& space, const SolveInfo& info )
     {
+        std::vector<std::int64_t> escaped;
         const auto x = _s.x;
         const auto u = _s.u;
         const auto p = _s.p;
@@ -304,11 +307,16 @@ class Solver : public SolverBase
             if ( !nonfinite.empty() )
                 os << nonfinite.size() << " particles with a non-finite position, velocity or pressure (ids "
                    << idList( nonfinite ) << ")";
-            if ( !outside.empty() )
-                os << ( nonfinite.empty() ? "" : "; " ) << outside.size()
-                   << " fluid particles left the domain, the tank with its walls and tank.headroom above it (ids "
-                   << idList( outside ) << ")";
-            throw BlowUp( os.str() );
+            if ( nonfinite.empty() && _case.remove_escaped )
+                escaped = outside;
+            else
+            {
+                if ( !outside.empty() )
+                    os << ( nonfinite.empty() ? "" : "; " ) << outside.size()
+                       << " fluid particles left the domain, the tank with its walls and tank.headroom above it (ids "
+                       << idList( outside ) << ")";
+                throw BlowUp( os.str() );
+            }
         }
         if ( !std::isfinite( _u_max ) || _u_max > _u_limit || !std::isfinite( info.residual ) )
         {
@@ -323,6 +331,7 @@ class Solver : public SolverBase
                << " steps running (solver.max_unconverged_steps), last residual " << info.residual;
             throw BlowUp( os.str() );
         }
+        return escaped;
     }
 
     KOKKOS_INLINE_FUNCTION

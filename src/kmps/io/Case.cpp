@@ -649,6 +649,11 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         std::ceil( std::clamp( std::max( c.velocity_radius, c.pressure_radius ), 0.0, max_radius ) - 1.0e-9 ) );
     c.dummy_layers = in.integer( "tank.dummy_layers", std::max( needed_layers - c.wall_layers, 0 ) );
     c.domain_top = in.quantity( "tank.headroom", length_units, "length", c.tank_size[dim - 1] );
+    const std::string escape = in.string( "tank.on_escape", std::string( "remove" ) );
+    if ( escape == "remove" || escape == "stop" )
+        c.remove_escaped = escape == "remove";
+    else
+        in.error( "tank.on_escape", "unknown '" + escape + "' (use remove or stop)" );
 
     const std::size_t nwater = in.arraySize( "water" );
     if ( nwater == 0 && !in.has( "water" ) )
@@ -1120,7 +1125,8 @@ std::string resolvedCaseToml( const Case& c )
     t.insert( "tank", toml::table{ { "size", vec( c.tank_size, "m" ) },
                                    { "wall_layers", c.wall_layers },
                                    { "dummy_layers", c.dummy_layers },
-                                   { "headroom", withUnit( c.domain_top, "m" ) } } );
+                                   { "headroom", withUnit( c.domain_top, "m" ) },
+                                   { "on_escape", c.remove_escaped ? "remove" : "stop" } } );
     toml::array water;
     for ( const auto& b : c.water )
         water.push_back( toml::table{ { "min", vec( b.lo, "m" ) }, { "max", vec( b.hi, "m" ) } } );

@@ -114,6 +114,9 @@ struct Case
     int wall_layers = 1;
     int dummy_layers = 3;
     double domain_top = 0.0; // how far above the tank the neighbor grid reaches [m]
+    // tank.on_escape: a fluid particle that leaves the domain (the tank, its walls and the headroom) with a finite
+    // state is taken out of the run and reported ("remove", the default), or stops the run as a blow-up ("stop").
+    bool remove_escaped = true;
 
     std::vector<Box> water; // blocks of fluid, filled on the lattice
 

@@ -123,7 +123,10 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
         resolved << resolvedCaseToml( c );
     }
 
-    const HostParticles initial = generateParticles( c );
+    // A continued run whose particles were fewer at its checkpoint (some left the domain) starts from those.
+    HostParticles initial = generateParticles( c );
+    if ( from && from->state.size() != initial.size() )
+        initial = particlesOf( from->state );
     int nfluid = 0;
     for ( int t : initial.type )
         nfluid += t == Fluid;
@@ -181,7 +184,8 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     // A continued run keeps the rows up to its checkpoint's step and appends after them.
     const long kept_rows = append ? from->state.step : -1;
     CsvWriter steps( ( dir / "steps.csv" ).string(),
-                     { "step", "t", "dt", "u_max", "cg_iterations", "cg_residual", "cg_converged", "unknowns" },
+                     { "step", "t", "dt", "u_max", "cg_iterations", "cg_residual", "cg_converged", "unknowns",
+                       "escaped" },
                      kept_rows );
     CsvWriter fronts( ( dir / "front.csv" ).string(), { "step", "t", "T", "x_max", "x_connected", "Z", "Z_connected" },
                       kept_rows );
@@ -248,7 +252,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     std::signal( SIGINT, onStopSignal );
     std::signal( SIGTERM, onStopSignal );
     const auto start = std::chrono::steady_clock::now();
-    long step = first_step, cg_total = 0;
+    long step = first_step, cg_total = 0, escaped_total = 0;
     bool written = true;
     while ( solver->time() < c.end_time * ( 1.0 - 1.0e-12 ) && ( c.max_steps == 0 || step < c.max_steps ) &&
             ( options.steps == 0 || step - first_step < options.steps ) && !stop_signal )
@@ -270,7 +274,21 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
         step = info.step;
         cg_total += info.cg.iterations;
         steps.row( { double( step ), info.time, info.dt, info.u_max, double( info.cg.iterations ), info.cg.residual,
-                     info.cg.converged ? 1.0 : 0.0, double( info.unknowns ) } );
+                     info.cg.converged ? 1.0 : 0.0, double( info.unknowns ), double( info.escaped.size() ) } );
+        if ( !info.escaped.empty() )
+        {
+            // tank.on_escape = "remove": the run goes on without them (a splash over the headroom, a particle
+            // through a wall); the step's rows and frame below are of the particles that remain.
+            escaped_total += static_cast<long>( info.escaped.size() );
+            std::string ids;
+            for ( std::size_t k = 0; k < info.escaped.size() && k < 5; ++k )
+                ids += ( k ? ", " : "" ) + std::to_string( info.escaped[k] );
+            std::printf( "kmps: step %ld, t = %.5f s: %zu fluid particles left the domain (ids %s%s): removed "
+                         "(tank.on_escape), %ld so far\n",
+                         step, info.time, info.escaped.size(), ids.c_str(), info.escaped.size() > 5 ? ", ..." : "",
+                         escaped_total );
+            solver = withoutParticles( options.backend, c, *solver, info.escaped );
+        }
         if ( !info.cg.converged )
             std::fprintf( stderr, "kmps: warning: step %ld: CG stopped at residual %.3g after %d iterations\n", step,
                           info.cg.residual, info.cg.iterations );
@@ -321,6 +339,9 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
                  "particle-steps/s; output in %s\n",
                  taken, solver->time(), wall, taken ? double( cg_total ) / taken : 0.0,
                  taken ? taken * double( solver->numParticles() ) / wall : 0.0, dir.string().c_str() );
+    if ( escaped_total > 0 )
+        std::printf( "kmps: %ld fluid particles left the domain and were removed (steps.csv, column escaped)\n",
+                     escaped_total );
     if ( surface )
         std::printf( "kmps: free surface in every frame: %.3f s for %d frames (%.1f ms per frame)\n", surface_seconds,
                      frame_count, 1.0e3 * surface_seconds / frame_count );
