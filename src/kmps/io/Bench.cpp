@@ -87,15 +87,23 @@ int benchCase( const Case& c, const BenchOptions& options )
         Sample s;
         try
         {
+            // A particle that leaves the domain stays in the bench's solver (outside the domain, with no
+            // neighbors), where `kmps run` would take it out: the bench says so.
+            long escaped = 0;
             for ( int k = 0; k < options.warmup; ++k )
-                solver->step();
+                escaped += static_cast<long>( solver->step().escaped.size() );
             solver->setProfiling( true );
             const double t0 = solver->time();
             const auto start = std::chrono::steady_clock::now();
             for ( int k = 0; k < options.steps; ++k )
-                solver->step();
+                escaped += static_cast<long>( solver->step().escaped.size() );
             s.step = std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count() / options.steps;
             s.simulated = solver->time() - t0;
+            if ( escaped > 0 )
+                std::fprintf( stderr,
+                              "kmps bench: note: %ld times a fluid particle was outside the domain after a step; the "
+                              "bench keeps it (kmps run removes it)\n",
+                              escaped );
         }
         catch ( const BlowUp& e )
         {
