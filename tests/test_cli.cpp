@@ -194,8 +194,9 @@ TEST_F( Cli, ShortRunWritesEverything )
                           "/dam_break_2d.toml --set time.max_steps=5 --output-dir " + out.string() );
     ASSERT_EQ( r.code, 0 ) << r.output;
     EXPECT_NE( r.output.find( "kmps 0." ), std::string::npos ) << "banner";
+    EXPECT_NE( r.output.find( "Kokkos' configuration in " ), std::string::npos ) << "banner";
     for ( const char* f : { "case.resolved.toml", "kmps.xdmf", "steps.csv", "front.csv", "probes.csv",
-                            "frames/frame_00000.h5", "frames/frame_00001.h5" } )
+                            "kokkos_configuration.txt", "frames/frame_00000.h5", "frames/frame_00001.h5" } )
         EXPECT_TRUE( fs::exists( out / f ) ) << f;
     // The resolved case is a valid case that reproduces the run's values.
     const Result again = run( "run " + ( out / "case.resolved.toml" ).string() + " --set time.max_steps=1 --output-dir " +

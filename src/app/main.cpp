@@ -15,6 +15,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -37,7 +38,7 @@ usage:
   kmps --help | --version
 
 run       runs a case; writes DIR/case.resolved.toml, DIR/frames/frame_NNNNN.h5, DIR/kmps.xdmf (open it in
-          ParaView), DIR/steps.csv, DIR/front.csv and DIR/probes.csv.
+          ParaView), DIR/steps.csv, DIR/front.csv, DIR/probes.csv and DIR/kokkos_configuration.txt.
             --output-dir DIR   default: output/<case file name without .toml>
             --set KEY=VALUE    overrides a case value before validation, e.g. --set method.weight=standard
                                --set time.end='"0.3 s"'  (VALUE is TOML; a bare word is taken as a string)
@@ -93,11 +94,23 @@ std::pair<long, std::string> launchedRanks()
     return { 1, "" };
 }
 
-void banner( const std::string& backend )
+// One line for the log; Kokkos' whole configuration goes into the run's directory (`dir`, none for bench).
+void banner( const std::string& backend, const std::string& dir )
 {
-    std::printf( "kmps %s (git %s, %s build), Kokkos %s, backend %s\n", KMPS_VERSION, KMPS_GIT_HASH, KMPS_BUILD_TYPE,
-                 kmps::kokkosVersionString().c_str(), backend.c_str() );
-    Kokkos::print_configuration( std::cout, false );
+    const int threads = Kokkos::DefaultHostExecutionSpace().concurrency();
+    std::string where;
+    if ( !dir.empty() )
+    {
+        const std::string path = ( std::filesystem::path( dir ) / "kokkos_configuration.txt" ).string();
+        std::ofstream out( path );
+        Kokkos::print_configuration( out, true );
+        if ( out.flush() )
+            where = "; Kokkos' configuration in " + path;
+    }
+    const std::string on = backend == "openmp" ? " (" + std::to_string( threads ) + ( threads == 1 ? " thread)" : " threads)" )
+                                               : std::string();
+    std::printf( "kmps %s (git %s, %s build), Kokkos %s, backend %s%s%s\n", KMPS_VERSION, KMPS_GIT_HASH,
+                 KMPS_BUILD_TYPE, kmps::kokkosVersionString().c_str(), backend.c_str(), on.c_str(), where.c_str() );
     std::fflush( stdout );
 }
 
@@ -369,7 +382,7 @@ int main( int argc, char* argv[] )
     int code = 0;
     try
     {
-        banner( options.backend );
+        banner( options.backend, bench ? std::string() : options.output_dir );
         if ( bench )
         {
             bench_options.backend = options.backend;
