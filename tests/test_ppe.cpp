@@ -6,6 +6,7 @@
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/HyprePCG.hpp>
 #include <kmps/ScaledCG.hpp>
+#include <kmps/SsorCG.hpp>
 
 #include "Harness.hpp"
 
@@ -255,6 +256,72 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                 EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D " << cgKernelsName( kernels );
                 EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
             }
+
+        // The CG preconditioned by block SSOR (Eisenstat's form): the same solution, its stopping residual the true
+        // ||b - A x|| / ||b||, fewer iterations than the scaled CG; its rows grouped as the sweeps need them.
+        int scg_iterations = 0;
+        {
+            Kokkos::View<double*, mem> p( "p", m );
+            ScaledCG<exec, mem> cg( 1.0e-12, 5000 );
+            scg_iterations = cg.solve( system.A, system.b, p ).iterations;
+        }
+        for ( auto kernels : { CGKernels::SingleLaunch, CGKernels::ThreeKernel } )
+            for ( const int blocks : { 1, 3, 7 } )
+                for ( const double omega : { 1.0, 1.7 } )
+                    for ( double start : { 0.0, 1000.0 } )
+                    {
+                        Kokkos::View<double*, mem> p( "p", m );
+                        Kokkos::deep_copy( p, start );
+                        SsorCG<exec, mem> cg( 1.0e-12, 5000, omega, blocks, kernels );
+                        const SolveInfo info = cg.solve( system.A, system.b, p );
+                        const std::string what = std::to_string( dim ) + "D " + cgKernelsName( cg.kernels() ) + ", " +
+                                                 std::to_string( blocks ) + " blocks, omega " + std::to_string( omega );
+                        EXPECT_TRUE( info.converged ) << what << ": " << info.residual;
+                        EXPECT_GT( info.iterations, 3 ) << what;
+                        EXPECT_LT( info.iterations, scg_iterations ) << what;
+                        const auto ph = test::toHostView( p );
+                        Eigen::VectorXd xe( m );
+                        double diff = 0.0, norm = 0.0;
+                        for ( int i = 0; i < m; ++i )
+                        {
+                            xe( i ) = ph( i );
+                            diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+                            norm += reference( i ) * reference( i );
+                        }
+                        EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << what;
+                        EXPECT_LT( ( rhs - A * xe ).norm() / rhs.norm(), 1.0e-11 ) << what << ": the true residual";
+
+                        const SsorRows<mem> rows = cg.rows();
+                        ASSERT_EQ( rows.blocks, blocks );
+                        const auto lower = test::toHostView( rows.lower_end ), upper = test::toHostView( rows.upper_end );
+                        const auto columns = test::toHostView( rows.columns );
+                        const auto vals = test::toHostView( rows.values );
+                        for ( int i = 0; i < m; ++i )
+                        {
+                            const int blk = i / rows.rows_per_block;
+                            const int first = blk * rows.rows_per_block,
+                                      last = std::min( m, first + rows.rows_per_block );
+                            ASSERT_EQ( columns( row_map( i ) ), i ) << what << ", row " << i;
+                            double sum = vals( row_map( i ) );
+                            for ( int k = row_map( i ) + 1; k < row_map( i + 1 ); ++k )
+                            {
+                                const int j = columns( k );
+                                sum += vals( k );
+                                if ( k < lower( i ) )
+                                    ASSERT_TRUE( j >= first && j < i && ( k == row_map( i ) + 1 || columns( k - 1 ) < j ) )
+                                        << what << ", row " << i;
+                                else if ( k < upper( i ) )
+                                    ASSERT_TRUE( j > i && j < last && ( k == lower( i ) || columns( k - 1 ) > j ) )
+                                        << what << ", row " << i;
+                                else
+                                    ASSERT_TRUE( j < first || j >= last ) << what << ", row " << i;
+                            }
+                            double crs_sum = 0.0;
+                            for ( int k = row_map( i ); k < row_map( i + 1 ); ++k )
+                                crs_sum += values( k );
+                            ASSERT_NEAR( sum, crs_sum, 1.0e-12 * std::abs( values( row_map( i ) ) ) ) << what;
+                        }
+                    }
 
 #ifdef KMPS_HAVE_HYPRE
         // hypre's AMG-preconditioned CG on the same matrix: the same solution in far fewer iterations.

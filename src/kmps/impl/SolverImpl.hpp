@@ -8,6 +8,7 @@
 #include <kmps/NeighborList.hpp>
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/ScaledCG.hpp>
+#include <kmps/SsorCG.hpp>
 #include <kmps/Shifting.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/Update.hpp>
@@ -81,6 +82,7 @@ class Solver : public SolverBase
         , _n_star( "kmps::number_density_predicted", initial.size() )
         , _p_unknowns( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::solution" ), initial.size() )
         , _cg( c.cg_tolerance, c.cg_max_iterations, c.cg_kernels )
+        , _ssor( c.cg_tolerance, c.cg_max_iterations, c.ssor_omega, c.ssor_blocks, c.cg_kernels )
         , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.pressure_radius ) )
     {
         for ( int t : initial.type )
@@ -195,15 +197,23 @@ class Solver : public SolverBase
         SolveInfo info;
         timed( space, StageTimes::Solve, [&] {
             const auto x = Kokkos::subview( x_unknown, Kokkos::make_pair( 0, unknowns ) );
-            info = _hypre ? solveByHypre( system, x ) : _cg.solve( system.A, system.b, x );
+            if ( _hypre )
+                info = solveByHypre( system, x );
+            else if ( c.pressure_solver == PressureSolver::SsorPcg )
+                info = _ssor.solve( system.A, system.b, x );
+            else
+                info = _cg.solve( system.A, system.b, x );
         } );
         if ( _profile )
         {
             _times.cg_setup_seconds += info.setup_seconds;
             _times.cg_iterations += info.iterations;
             _times.cg_iteration_seconds += info.iteration_seconds;
-            _times.cg_bytes += info.iterations * ScaledCG<ExecutionSpace, memory>::bytesPerIteration(
-                                                     unknowns, system.A.nnz() );
+            _times.cg_bytes += info.iterations *
+                               ( c.pressure_solver == PressureSolver::SsorPcg
+                                     ? SsorCG<ExecutionSpace, memory>::bytesPerIteration( unknowns, system.A.nnz() )
+                                     : ScaledCG<ExecutionSpace, memory>::bytesPerIteration( unknowns,
+                                                                                            system.A.nnz() ) );
         }
 
         // 4-5b. Pressure gradient (Eq. 5) and the correction of velocity and position.
@@ -478,6 +488,7 @@ class Solver : public SolverBase
     {
         _profile = on;
         _cg.setProfiling( on );
+        _ssor.setProfiling( on );
         _times = StageTimes();
     }
     StageTimes stageTimes() const override { return _times; }
@@ -492,7 +503,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
              viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
-        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes();
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes();
         return b;
     }
 
@@ -629,6 +640,7 @@ class Solver : public SolverBase
     Kokkos::View<double*, memory> _n_star, _p_unknowns, _pair_weights;
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
+    SsorCG<ExecutionSpace, memory> _ssor;
     std::unique_ptr<HyprePCG> _hypre;
     double _shifting_stiffness; // K0 of Shifting.hpp
     std::vector<std::int64_t> _probe_ids;

@@ -611,6 +611,8 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     const std::string method = in.string( "solver.method", std::string( "scg" ) );
     if ( method == "scg" )
         c.pressure_solver = PressureSolver::ScaledCG;
+    else if ( method == "ssor-pcg" )
+        c.pressure_solver = PressureSolver::SsorPcg;
     else if ( method == "amg-pcg" )
     {
         c.pressure_solver = PressureSolver::AmgPcg;
@@ -620,7 +622,9 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
 #endif
     }
     else
-        in.error( "solver.method", "unknown method '" + method + "' (use scg or amg-pcg)" );
+        in.error( "solver.method", "unknown method '" + method + "' (use scg, ssor-pcg or amg-pcg)" );
+    c.ssor_omega = in.number( "solver.omega", c.ssor_omega );
+    c.ssor_blocks = in.integer( "solver.blocks", c.ssor_blocks );
     const std::string kernels = in.string( "solver.kernels", std::string( "auto" ) );
     bool known_kernels = false;
     for ( auto k : { CGKernels::Auto, CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
@@ -761,6 +765,10 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "solver.tolerance", "must lie in (0, 1)" );
     if ( c.cg_max_iterations < 1 )
         in.error( "solver.max_iterations", "must be at least 1" );
+    if ( !( c.ssor_omega > 0.0 && c.ssor_omega < 2.0 ) )
+        in.error( "solver.omega", "must lie in (0, 2) (SSOR is a symmetric positive definite preconditioner there)" );
+    if ( c.ssor_blocks < 0 )
+        in.error( "solver.blocks", "must not be negative (0: the backend's default)" );
     within( "time.courant", c.courant, 1.0e-6, 1.0 );
     within( "time.diffusion_number", c.diffusion_number, 1.0e-6, 0.5 );
     if ( c.max_steps < 0 )
@@ -1114,7 +1122,11 @@ std::string resolvedCaseToml( const Case& c )
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },
                                      { "max_iterations", c.cg_max_iterations },
                                      { "max_unconverged_steps", c.max_unconverged_steps },
-                                     { "method", c.pressure_solver == PressureSolver::ScaledCG ? "scg" : "amg-pcg" },
+                                     { "method", c.pressure_solver == PressureSolver::ScaledCG  ? "scg"
+                                                 : c.pressure_solver == PressureSolver::SsorPcg ? "ssor-pcg"
+                                                                                                : "amg-pcg" },
+                                     { "omega", c.ssor_omega },
+                                     { "blocks", c.ssor_blocks },
                                      { "kernels", cgKernelsName( c.cg_kernels ) } } );
     t.insert( "time", toml::table{ { "end", withUnit( c.end_time, "s" ) },
                                    { "dt_max", withUnit( c.dt_max, "s" ) },

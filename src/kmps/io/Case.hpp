@@ -26,10 +26,12 @@ enum class GradientKind
     Corrected,
 };
 
-// The pressure solver: the paper's scaled CG, or hypre's BoomerAMG-preconditioned CG (where built with hypre).
+// The pressure solver: the paper's scaled CG, the CG preconditioned by block symmetric SOR (SsorCG.hpp), or
+// hypre's BoomerAMG-preconditioned CG (where built with hypre).
 enum class PressureSolver
 {
     ScaledCG,
+    SsorPcg,
     AmgPcg,
 };
 
@@ -100,6 +102,8 @@ struct Case
     int max_unconverged_steps = 10; // this many consecutive steps whose CG stopped at its cap: a failed run
     CGKernels cg_kernels = CGKernels::Auto;
     PressureSolver pressure_solver = PressureSolver::ScaledCG;
+    double ssor_omega = 1.7; // ssor-pcg: the relaxation factor omega, 0 < omega < 2
+    int ssor_blocks = 0;     // ssor-pcg: the number of blocks of rows, 0 for the backend's default
 
     // [time]
     double end_time = 0.0;
