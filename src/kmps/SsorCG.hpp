@@ -63,57 +63,108 @@ struct SsorVectors
     Kokkos::View<double*, MemorySpace> x, r, rhat, p, t, u, q;
 };
 
-// Backward sweep over block b: p_i = D~_i rhat_i + beta p_i (the new direction, when `direction`), then
-// t_i = (p_i - sum_{j > i in the block} a_ij t_j) / D~_i, from the block's last row to its first.
+// Backward sweep at row i: p_i = D~_i rhat_i + beta p_i (the new direction, when `direction`), then
+// t_i = (p_i - sum_{j > i in the block} a_ij t_j) / D~_i. A block takes its rows from the last to the first.
 template <class MemorySpace>
-KOKKOS_INLINE_FUNCTION void ssorBackwardBlock( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
-                                               const int b, const bool direction, const double beta )
+KOKKOS_INLINE_FUNCTION void ssorBackwardRow( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
+                                             const int i, const bool direction, const double beta )
 {
-    for ( int i = m.end( b ) - 1; i >= m.begin( b ); --i )
+    const double d = m.d( i );
+    double pi = v.p( i );
+    if ( direction )
     {
-        const double d = m.d( i );
-        double pi = v.p( i );
-        if ( direction )
-        {
-            pi = d * v.rhat( i ) + beta * pi;
-            v.p( i ) = pi;
-        }
-        double s = 0.0;
-        for ( int k = m.lower_end( i ); k < m.upper_end( i ); ++k )
-            s += m.values( k ) * v.t( m.columns( k ) );
-        v.t( i ) = ( pi - s ) * m.inv_d( i );
+        pi = d * v.rhat( i ) + beta * pi;
+        v.p( i ) = pi;
     }
+    // Two partial sums (even and odd entries): half the chain of dependent additions a row waits for.
+    double s0 = 0.0, s1 = 0.0;
+    const int first = m.lower_end( i ), last = m.upper_end( i );
+    int k = first;
+    for ( ; k + 1 < last; k += 2 )
+    {
+        s0 += m.values( k ) * v.t( m.columns( k ) );
+        s1 += m.values( k + 1 ) * v.t( m.columns( k + 1 ) );
+    }
+    if ( k < last )
+        s0 += m.values( k ) * v.t( m.columns( k ) );
+    v.t( i ) = ( pi - ( s0 + s1 ) ) * m.inv_d( i );
 }
 
-// Forward sweep over block b (after every block's backward sweep): u = (D~ + L)^-1 (p + (D - 2 D~) t + C t) and
-// q = A t, row by row; returns the block's sum of p_i (B p)_i = p_i (t_i + u_i). The upper half of A t is not
-// summed again: the backward sweep made it p_i - D~_i t_i.
+// Forward sweep at row i (after every block's backward sweep): u = (D~ + L)^-1 (p + (D - 2 D~) t + C t) and
+// q = A t; returns p_i (B p)_i = p_i (t_i + u_i). The upper half of A t is not summed again: the backward sweep
+// made it p_i - D~_i t_i. A block takes its rows from the first to the last.
 template <class MemorySpace>
-KOKKOS_INLINE_FUNCTION double ssorForwardBlock( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
-                                                const int b )
+KOKKOS_INLINE_FUNCTION double ssorForwardRow( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
+                                              const int i )
 {
-    double pw = 0.0;
     const double omega = m.omega;
-    for ( int i = m.begin( b ); i < m.end( b ); ++i )
+    const int k0 = m.row_map( i ), lower = m.lower_end( i ), upper = m.upper_end( i ), k1 = m.row_map( i + 1 );
+    const double d = m.d( i ), ti = v.t( i ), pi = v.p( i );
+    double other_t = 0.0;
+    for ( int k = upper; k < k1; ++k )
+        other_t += m.values( k ) * v.t( m.columns( k ) );
+    double lower_t0 = 0.0, lower_t1 = 0.0, lower_u0 = 0.0, lower_u1 = 0.0; // even and odd entries
+    int k = k0 + 1;
+    for ( ; k + 1 < lower; k += 2 )
     {
-        const int k0 = m.row_map( i ), lower = m.lower_end( i ), upper = m.upper_end( i ), k1 = m.row_map( i + 1 );
-        const double d = m.d( i ), ti = v.t( i ), pi = v.p( i );
-        double other_t = 0.0;
-        for ( int k = upper; k < k1; ++k )
-            other_t += m.values( k ) * v.t( m.columns( k ) );
-        double lower_t = 0.0, lower_u = 0.0;
-        for ( int k = k0 + 1; k < lower; ++k )
-        {
-            const int j = m.columns( k );
-            lower_t += m.values( k ) * v.t( j );
-            lower_u += m.values( k ) * v.u( j );
-        }
-        const double ui = ( pi + ( omega - 2.0 ) * d * ti + other_t - lower_u ) * m.inv_d( i );
-        v.u( i ) = ui;
-        v.q( i ) = ( omega - 1.0 ) * d * ti + pi + lower_t + other_t;
-        pw += pi * ( ti + ui );
+        const int j0 = m.columns( k ), j1 = m.columns( k + 1 );
+        const double a0 = m.values( k ), a1 = m.values( k + 1 );
+        lower_t0 += a0 * v.t( j0 );
+        lower_u0 += a0 * v.u( j0 );
+        lower_t1 += a1 * v.t( j1 );
+        lower_u1 += a1 * v.u( j1 );
     }
-    return pw;
+    if ( k < lower )
+    {
+        const int j = m.columns( k );
+        lower_t0 += m.values( k ) * v.t( j );
+        lower_u0 += m.values( k ) * v.u( j );
+    }
+    const double ui = ( pi + ( omega - 2.0 ) * d * ti + other_t - ( lower_u0 + lower_u1 ) ) * m.inv_d( i );
+    v.u( i ) = ui;
+    v.q( i ) = ( omega - 1.0 ) * d * ti + pi + ( lower_t0 + lower_t1 ) + other_t;
+    return pi * ( ti + ui );
+}
+
+// The sweeps over blocks b0 and b1 = b0 + 1 in lockstep (b1 = -1: b0 alone): their rows are independent, so a
+// CPU overlaps the two chains of dependent rows. Each block's sum is its own, in its row order: the same bits as
+// one block after the other.
+template <class MemorySpace>
+KOKKOS_INLINE_FUNCTION void ssorBackwardBlocks( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
+                                                const int b0, const int b1, const bool direction, const double beta )
+{
+    const int e0 = m.end( b0 ), n0 = e0 - m.begin( b0 );
+    const int e1 = b1 < 0 ? 0 : m.end( b1 ), n1 = b1 < 0 ? 0 : e1 - m.begin( b1 );
+    const int both = n0 < n1 ? n0 : n1;
+    for ( int k = 0; k < both; ++k )
+    {
+        ssorBackwardRow( m, v, e0 - 1 - k, direction, beta );
+        ssorBackwardRow( m, v, e1 - 1 - k, direction, beta );
+    }
+    for ( int k = both; k < n0; ++k )
+        ssorBackwardRow( m, v, e0 - 1 - k, direction, beta );
+    for ( int k = both; k < n1; ++k )
+        ssorBackwardRow( m, v, e1 - 1 - k, direction, beta );
+}
+
+template <class MemorySpace>
+KOKKOS_INLINE_FUNCTION void ssorForwardBlocks( const SsorRows<MemorySpace>& m, const SsorVectors<MemorySpace>& v,
+                                               const int b0, const int b1, double& pw0, double& pw1 )
+{
+    const int f0 = m.begin( b0 ), n0 = m.end( b0 ) - f0;
+    const int f1 = b1 < 0 ? 0 : m.begin( b1 ), n1 = b1 < 0 ? 0 : m.end( b1 ) - f1;
+    const int both = n0 < n1 ? n0 : n1;
+    pw0 = 0.0;
+    pw1 = 0.0;
+    for ( int k = 0; k < both; ++k )
+    {
+        pw0 += ssorForwardRow( m, v, f0 + k );
+        pw1 += ssorForwardRow( m, v, f1 + k );
+    }
+    for ( int k = both; k < n0; ++k )
+        pw0 += ssorForwardRow( m, v, f0 + k );
+    for ( int k = both; k < n1; ++k )
+        pw1 += ssorForwardRow( m, v, f1 + k );
 }
 
 // The updates at row i: x += alpha t, r -= alpha A t, rhat -= alpha B p; adds rhat_i D~_i rhat_i and r_i^2.
@@ -162,7 +213,7 @@ class SsorCG
     {
         int b = _blocks;
         if ( b <= 0 )
-            b = host_accessible ? ExecutionSpace().concurrency() : ( n + 31 ) / 32;
+            b = host_accessible ? 2 * ExecutionSpace().concurrency() : ( n + 31 ) / 32;
         return std::max( 1, std::min( b, std::max( n, 1 ) ) );
     }
 
@@ -184,37 +235,44 @@ class SsorCG
                                           Kokkos::subview( _u, range ),
                                           Kokkos::subview( _q, range ) };
 
-        // r = b - A x; rhat = (D~ + L)^-1 r block by block; p = D~ rhat; rhat.D~rhat, r.r and b.b.
-        double bb = 0.0;
-        Kokkos::parallel_reduce(
-            "kmps::ppe::ssor::residual", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-            KOKKOS_LAMBDA( const int i, double& sum ) {
-                double ax = 0.0;
-                for ( int k = m.row_map( i ); k < m.row_map( i + 1 ); ++k )
-                    ax += m.values( k ) * x( m.columns( k ) );
-                v.r( i ) = b( i ) - ax;
-                v.u( i ) = 0.0;
-                sum += b( i ) * b( i );
-            },
-            Kokkos::Sum<double>( bb ) );
-        SumPair sums;
-        Kokkos::parallel_reduce(
-            "kmps::ppe::ssor::start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, m.blocks ),
-            KOKKOS_LAMBDA( const int blk, SumPair& s ) {
+        // Block by block: r = b - A x; rhat = (D~ + L)^-1 r; p = D~ rhat; the block's b.b, rhat.D~rhat and r.r,
+        // summed over the blocks in their order (the same bits for any thread count).
+        if ( static_cast<int>( _partials.extent( 0 ) ) < 3 * m.blocks )
+            _partials = Kokkos::View<double*, MemorySpace>( "kmps::ppe::ssor::partials", 3 * m.blocks );
+        const auto partials = _partials;
+        const int nb = m.blocks;
+        Kokkos::parallel_for(
+            "kmps::ppe::ssor::start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, nb ),
+            KOKKOS_LAMBDA( const int blk ) {
+                double sum_bb = 0.0, sum_rz = 0.0, sum_rr = 0.0;
                 for ( int i = m.begin( blk ); i < m.end( blk ); ++i )
                 {
-                    double low = 0.0;
+                    double ax = 0.0, low = 0.0;
+                    for ( int k = m.row_map( i ); k < m.row_map( i + 1 ); ++k )
+                        ax += m.values( k ) * x( m.columns( k ) );
                     for ( int k = m.row_map( i ) + 1; k < m.lower_end( i ); ++k )
                         low += m.values( k ) * v.rhat( m.columns( k ) );
-                    const double d = m.d( i );
-                    const double rh = ( v.r( i ) - low ) * m.inv_d( i );
+                    const double ri = b( i ) - ax, d = m.d( i );
+                    const double rh = ( ri - low ) * m.inv_d( i );
+                    v.r( i ) = ri;
                     v.rhat( i ) = rh;
                     v.p( i ) = d * rh;
-                    s.first += rh * d * rh;
-                    s.second += v.r( i ) * v.r( i );
+                    sum_bb += b( i ) * b( i );
+                    sum_rz += rh * d * rh;
+                    sum_rr += ri * ri;
                 }
-            },
-            sums );
+                partials( blk ) = sum_bb;
+                partials( nb + blk ) = sum_rz;
+                partials( 2 * nb + blk ) = sum_rr;
+            } );
+        const auto sums_host = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), partials );
+        double bb = 0.0, rz = 0.0, rr = 0.0;
+        for ( int blk = 0; blk < nb; ++blk )
+        {
+            bb += sums_host( blk );
+            rz += sums_host( nb + blk );
+            rr += sums_host( 2 * nb + blk );
+        }
 
         SolveInfo info;
         const double bnorm = std::sqrt( bb );
@@ -224,12 +282,12 @@ class SsorCG
             info.converged = true;
             return info;
         }
-        info.residual = std::sqrt( sums.second ) / bnorm;
+        info.residual = std::sqrt( rr ) / bnorm;
         Kokkos::Timer timer;
         if ( _kernels == CGKernels::SingleLaunch )
-            iterateInOneKernel( space, v, sums.first, bnorm, info );
+            iterateInOneKernel( space, v, rz, bnorm, info );
         else
-            iterateByKernels( space, v, sums.first, bnorm, info );
+            iterateByKernels( space, v, rz, bnorm, info );
         if ( _profile )
         {
             space.fence();
@@ -265,9 +323,7 @@ class SsorCG
         using policy = Kokkos::TeamPolicy<ExecutionSpace>;
         using member = typename policy::member_type;
         const SsorRows<MemorySpace> m = _rows;
-        const int nb = m.blocks;
-        if ( static_cast<int>( _partials.extent( 0 ) ) < 3 * nb )
-            _partials = Kokkos::View<double*, MemorySpace>( "kmps::ppe::ssor::partials", 3 * nb );
+        const int nb = m.blocks, pairs = ( nb + 1 ) / 2;
         if ( _result.extent( 0 ) == 0 )
             _result = Kokkos::View<double*, MemorySpace>( "kmps::ppe::ssor::result", 2 );
         const auto partials = _partials;
@@ -288,12 +344,17 @@ class SsorCG
             };
             while ( residual > tolerance && iterations < max_iterations )
             {
-                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, nb ), [&]( const int blk ) {
-                    ssorBackwardBlock( m, v, blk, iterations > 0, beta );
+                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, pairs ), [&]( const int pair ) {
+                    ssorBackwardBlocks( m, v, 2 * pair, 2 * pair + 1 < nb ? 2 * pair + 1 : -1, iterations > 0, beta );
                 } );
                 team.team_barrier();
-                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, nb ),
-                                      [&]( const int blk ) { partials( blk ) = ssorForwardBlock( m, v, blk ); } );
+                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, pairs ), [&]( const int pair ) {
+                    double pw0 = 0.0, pw1 = 0.0;
+                    ssorForwardBlocks( m, v, 2 * pair, 2 * pair + 1 < nb ? 2 * pair + 1 : -1, pw0, pw1 );
+                    partials( 2 * pair ) = pw0;
+                    if ( 2 * pair + 1 < nb )
+                        partials( 2 * pair + 1 ) = pw1;
+                } );
                 team.team_barrier();
                 const double pw = sumOf( 0 );
                 if ( !( pw > 0.0 ) )
@@ -337,11 +398,15 @@ class SsorCG
             const bool direction = info.iterations > 0;
             Kokkos::parallel_for(
                 "kmps::ppe::ssor::backward", Kokkos::RangePolicy<ExecutionSpace>( space, 0, m.blocks ),
-                KOKKOS_LAMBDA( const int blk ) { ssorBackwardBlock( m, v, blk, direction, beta ); } );
+                KOKKOS_LAMBDA( const int blk ) { ssorBackwardBlocks( m, v, blk, -1, direction, beta ); } );
             double pw = 0.0;
             Kokkos::parallel_reduce(
                 "kmps::ppe::ssor::forward", Kokkos::RangePolicy<ExecutionSpace>( space, 0, m.blocks ),
-                KOKKOS_LAMBDA( const int blk, double& sum ) { sum += ssorForwardBlock( m, v, blk ); },
+                KOKKOS_LAMBDA( const int blk, double& sum ) {
+                    double pw0 = 0.0, pw1 = 0.0;
+                    ssorForwardBlocks( m, v, blk, -1, pw0, pw1 );
+                    sum += pw0;
+                },
                 Kokkos::Sum<double>( pw ) );
             if ( !( pw > 0.0 ) )
                 break;
