@@ -23,6 +23,17 @@ if(KMPS_HAVE_HYPRE)
   target_compile_definitions(kmps_case PRIVATE KMPS_HAVE_HYPRE)
 endif()
 
+# The deflated CG's coarse problem: Eigen's sparse LDL^T, host code.
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+add_library(kmps_coarse STATIC kmps/CoarseSolver.cpp)
+target_include_directories(kmps_coarse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(kmps_coarse PRIVATE Eigen3::Eigen)
+set_target_properties(kmps_coarse PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(kmps_coarse PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+if(CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
+  target_compile_options(kmps_coarse PRIVATE --host-only)
+endif()
+
 add_library(kmps
   kmps/io/Bench.cpp
   kmps/io/Checkpoint.cpp
@@ -40,7 +51,7 @@ add_library(kmps
   kmps/render/Render.cpp)
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(ZLIB REQUIRED)
-target_link_libraries(kmps PUBLIC kmps_case kmps_hypre Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 ZLIB::ZLIB)
+target_link_libraries(kmps PUBLIC kmps_case kmps_hypre kmps_coarse Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 ZLIB::ZLIB)
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 add_executable(kmps_cli app/main.cpp)

@@ -5,6 +5,7 @@
 #include <kmps/Operators.hpp>
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/HyprePCG.hpp>
+#include <kmps/DeflatedCG.hpp>
 #include <kmps/ScaledCG.hpp>
 #include <kmps/SsorCG.hpp>
 
@@ -322,6 +323,51 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                             ASSERT_NEAR( sum, crs_sum, 1.0e-12 * std::abs( values( row_map( i ) ) ) ) << what;
                         }
                     }
+
+        // The deflated scaled CG (aggregates of side H l0 on a grid over the tank): the same solution, its stopping
+        // residual the true one, in fewer iterations than the scaled CG; from a zero and from a warm start.
+        if constexpr ( DeflatedCG<exec, mem>::available )
+            for ( const double side : { 3.0, 5.0 } )
+                for ( double start : { 0.0, 1000.0 } )
+                {
+                    const auto particle_of = test::toHostView( system.particle_of );
+                    const auto xh = test::toHostView( s.x );
+                    const double h = side * c.l0;
+                    const int per_axis = static_cast<int>( 0.5 / h ) + 1;
+                    Kokkos::View<int*, mem> cell( "cell", m );
+                    const auto cell_h = Kokkos::create_mirror_view( cell );
+                    for ( int i = 0; i < m; ++i )
+                    {
+                        const int pi = particle_of( i );
+                        int id = 0;
+                        for ( int d = dim - 1; d >= 0; --d )
+                            id = id * per_axis + static_cast<int>( std::floor( ( xh( pi, d ) + 0.1 ) / h ) );
+                        cell_h( i ) = id;
+                    }
+                    Kokkos::deep_copy( cell, cell_h );
+                    Kokkos::View<double*, mem> p( "p", m );
+                    Kokkos::deep_copy( p, start );
+                    DeflatedCG<exec, mem> cg( 1.0e-12, 5000 );
+                    const SolveInfo info = cg.solve( system.A, system.b, p, cell, dim == 2 ? per_axis * per_axis
+                                                                                           : per_axis * per_axis * per_axis );
+                    const std::string what = std::to_string( dim ) + "D deflation " + std::to_string( side ) + " l0";
+                    EXPECT_TRUE( info.converged ) << what << ": " << info.residual;
+                    EXPECT_GT( cg.aggregates(), 4 ) << what;
+                    EXPECT_LT( cg.aggregates(), m / 4 ) << what; // several rows per aggregate
+                    EXPECT_GT( info.iterations, 2 ) << what;
+                    EXPECT_LT( info.iterations, scg_iterations ) << what;
+                    const auto ph = test::toHostView( p );
+                    Eigen::VectorXd xe( m );
+                    double diff = 0.0, norm = 0.0;
+                    for ( int i = 0; i < m; ++i )
+                    {
+                        xe( i ) = ph( i );
+                        diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+                        norm += reference( i ) * reference( i );
+                    }
+                    EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << what;
+                    EXPECT_LT( ( rhs - A * xe ).norm() / rhs.norm(), 1.0e-11 ) << what << ": the true residual";
+                }
 
 #ifdef KMPS_HAVE_HYPRE
         // hypre's AMG-preconditioned CG on the same matrix: the same solution in far fewer iterations.

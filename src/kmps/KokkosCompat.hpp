@@ -11,10 +11,12 @@ namespace math
 {
 #if KOKKOS_VERSION >= 30700
 using Kokkos::fabs;
+using Kokkos::floor;
 using Kokkos::log;
 using Kokkos::sqrt;
 #else
 using Kokkos::Experimental::fabs;
+using Kokkos::Experimental::floor;
 using Kokkos::Experimental::log;
 using Kokkos::Experimental::sqrt;
 #endif

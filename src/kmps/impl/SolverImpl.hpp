@@ -1,5 +1,6 @@
 #pragma once
 // The solver for one backend. step() is the algorithm of the paper, stage by stage.
+#include <kmps/DeflatedCG.hpp>
 #include <kmps/Density.hpp>
 #include <kmps/Diagnostics.hpp>
 #include <kmps/Geometry.hpp>
@@ -83,6 +84,7 @@ class Solver : public SolverBase
         , _p_unknowns( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::solution" ), initial.size() )
         , _cg( c.cg_tolerance, c.cg_max_iterations, c.cg_kernels )
         , _ssor( c.cg_tolerance, c.cg_max_iterations, c.ssor_omega, c.ssor_blocks, c.cg_kernels )
+        , _deflated( c.cg_tolerance, c.cg_max_iterations )
         , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.pressure_radius ) )
     {
         for ( int t : initial.type )
@@ -90,6 +92,9 @@ class Solver : public SolverBase
             _fluid += t == Fluid;
             _walls += t == Wall;
         }
+        if ( c.deflation > 0.0 && !DeflatedCG<ExecutionSpace, memory>::available )
+            throw std::invalid_argument( "solver.deflation runs on CPU backends only (serial, openmp): its coarse "
+                                         "solve is host code" );
         if ( c.pressure_solver == PressureSolver::AmgPcg )
             _hypre = std::make_unique<HyprePCG>( c.cg_tolerance, c.cg_max_iterations, c.dim == 2 ? 0.25 : 0.5 );
         const std::vector<int> blocks{ _fluid, _fluid + _walls, initial.size() };
@@ -199,6 +204,11 @@ class Solver : public SolverBase
             const auto x = Kokkos::subview( x_unknown, Kokkos::make_pair( 0, unknowns ) );
             if ( _hypre )
                 info = solveByHypre( system, x );
+            else if ( c.deflation > 0.0 )
+            {
+                if constexpr ( DeflatedCG<ExecutionSpace, memory>::available )
+                    info = solveDeflated( space, system, x );
+            }
             else if ( c.pressure_solver == PressureSolver::SsorPcg )
                 info = _ssor.solve( system.A, system.b, x );
             else
@@ -489,6 +499,7 @@ class Solver : public SolverBase
         _profile = on;
         _cg.setProfiling( on );
         _ssor.setProfiling( on );
+        _deflated.setProfiling( on );
         _times = StageTimes();
     }
     StageTimes stageTimes() const override { return _times; }
@@ -503,7 +514,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
              viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
-        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes();
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
     }
 
@@ -585,6 +596,41 @@ class Solver : public SolverBase
         std::swap( _s, _spare );
     }
 
+    // The PPE by the deflated scaled CG: each row's coarse cell (side solver.deflation l0, over the domain box)
+    // from its particle's position x*.
+    SolveInfo solveDeflated( const ExecutionSpace& space, const PressureSystem<ExecutionSpace, memory>& system,
+                             const Kokkos::View<double*, memory>& x )
+    {
+        const Box box = domainBox( _case );
+        const double side = _case.deflation * _case.l0;
+        const int dim = _case.dim;
+        int cells_per_axis[3] = { 1, 1, 1 };
+        for ( int d = 0; d < dim; ++d )
+            cells_per_axis[d] = static_cast<int>( std::floor( ( box.hi[d] - box.lo[d] ) / side ) ) + 1;
+        const int nx = cells_per_axis[0], ny = cells_per_axis[1], nz = cells_per_axis[2];
+        const int unknowns = system.unknowns;
+        if ( static_cast<int>( _cell_of_row.extent( 0 ) ) < unknowns )
+            _cell_of_row = Kokkos::View<int*, memory>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::cell_of_row" ),
+                unknowns + unknowns / 8 );
+        const auto cell_of_row = _cell_of_row;
+        const auto particle_of = system.particle_of;
+        const auto pos = _s.x;
+        const double lo0 = box.lo[0], lo1 = box.lo[1], lo2 = box.lo[2];
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::cells", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
+            KOKKOS_LAMBDA( const int r ) {
+                const int i = particle_of( r );
+                const auto clamp = []( const int v, const int hi ) { return v < 0 ? 0 : ( v >= hi ? hi - 1 : v ); };
+                const int cx = clamp( static_cast<int>( math::floor( ( pos( i, 0 ) - lo0 ) / side ) ), nx );
+                const int cy = clamp( static_cast<int>( math::floor( ( pos( i, 1 ) - lo1 ) / side ) ), ny );
+                const int cz = dim == 3 ? clamp( static_cast<int>( math::floor( ( pos( i, 2 ) - lo2 ) / side ) ), nz ) : 0;
+                cell_of_row( r ) = ( cz * ny + cy ) * nx + cx;
+            } );
+        return _deflated.solve( system.A, system.b, x, Kokkos::subview( _cell_of_row, Kokkos::make_pair( 0, unknowns ) ),
+                                nx * ny * nz );
+    }
+
     // The PPE by hypre's AMG-preconditioned CG, on the host (no copy on CPU backends).
     SolveInfo solveByHypre( const PressureSystem<ExecutionSpace, memory>& system,
                             const Kokkos::View<double*, memory>& x )
@@ -641,6 +687,8 @@ class Solver : public SolverBase
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
     SsorCG<ExecutionSpace, memory> _ssor;
+    DeflatedCG<ExecutionSpace, memory> _deflated;
+    Kokkos::View<int*, memory> _cell_of_row; // the deflation's coarse cell of each PPE row
     std::unique_ptr<HyprePCG> _hypre;
     double _shifting_stiffness; // K0 of Shifting.hpp
     std::vector<std::int64_t> _probe_ids;

@@ -625,6 +625,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "solver.method", "unknown method '" + method + "' (use scg, ssor-pcg or amg-pcg)" );
     c.ssor_omega = in.number( "solver.omega", c.ssor_omega );
     c.ssor_blocks = in.integer( "solver.blocks", c.ssor_blocks );
+    c.deflation = in.number( "solver.deflation", c.deflation );
     const std::string kernels = in.string( "solver.kernels", std::string( "auto" ) );
     bool known_kernels = false;
     for ( auto k : { CGKernels::Auto, CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
@@ -767,6 +768,10 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "solver.max_iterations", "must be at least 1" );
     if ( !( c.ssor_omega > 0.0 && c.ssor_omega < 2.0 ) )
         in.error( "solver.omega", "must lie in (0, 2) (SSOR is a symmetric positive definite preconditioner there)" );
+    if ( !( c.deflation == 0.0 || ( c.deflation >= 2.0 && c.deflation <= 64.0 ) ) )
+        in.error( "solver.deflation", "must be 0 (no deflation) or an aggregate side of 2 to 64 spacings" );
+    if ( c.deflation > 0.0 && c.pressure_solver != PressureSolver::ScaledCG )
+        in.error( "solver.deflation", "deflates the scaled CG only (solver.method = \"scg\")" );
     if ( c.ssor_blocks < 0 )
         in.error( "solver.blocks", "must not be negative (0: the backend's default)" );
     within( "time.courant", c.courant, 1.0e-6, 1.0 );
@@ -1127,6 +1132,7 @@ std::string resolvedCaseToml( const Case& c )
                                                                                                 : "amg-pcg" },
                                      { "omega", c.ssor_omega },
                                      { "blocks", c.ssor_blocks },
+                                     { "deflation", c.deflation },
                                      { "kernels", cgKernelsName( c.cg_kernels ) } } );
     t.insert( "time", toml::table{ { "end", withUnit( c.end_time, "s" ) },
                                    { "dt_max", withUnit( c.dt_max, "s" ) },

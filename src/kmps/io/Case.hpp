@@ -104,6 +104,7 @@ struct Case
     PressureSolver pressure_solver = PressureSolver::ScaledCG;
     double ssor_omega = 1.7; // ssor-pcg: the relaxation factor omega, 0 < omega < 2
     int ssor_blocks = 0;     // ssor-pcg: the number of blocks of rows, 0 for the backend's default
+    double deflation = 0.0;  // scg: the side of the deflation's aggregates in spacings, 0 for none (the paper)
 
     // [time]
     double end_time = 0.0;

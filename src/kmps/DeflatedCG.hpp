@@ -1,0 +1,355 @@
+#pragma once
+// The paper's scaled CG with a coarse correction: deflation by aggregates (solver.deflation = H, in spacings; 0,
+// the default, is the scaled CG as the paper has it).
+//
+// The scaled CG needs as many iterations as the system is wide (480 per step in the 2D 20k case): D^-1 damps the
+// short waves of the residual and leaves the long ones. Deflation takes the long ones out by a coarse problem: the
+// rows are grouped into aggregates, the particles in one cube (square) of side H l0 of a fixed grid over the
+// domain; Z (n x k) is 1 where row i belongs to aggregate a. With E = Z^T A Z (k x k, SPD) and the projector
+// P = I - A Z E^-1 Z^T, the CG runs on P A x^ = P b with D^-1 as before (Vuik, Segal & Meijerink 1999; "DEF1" of
+// Tang et al. 2009), and x = Z E^-1 Z^T b + P^T x^. Its residual P (b - A x^) is b - A x of that final x, so it
+// stops on ||b - A x|| / ||b||, the scaled CG's own criterion: equal accuracy. Per iteration, besides the scaled
+// CG's work: Z^T (A p) (a sum per aggregate), one coarse solve (CoarseSolver: Eigen's sparse LDL^T, factored once
+// per solve) and A Z e (a few entries per row).
+//
+// CPU backends only (the coarse solve is host code): the whole solve is one kernel of one team, as the
+// single-launch scaled CG, with its product A p by slices of 8 rows.
+#include <kmps/CoarseSolver.hpp>
+#include <kmps/ScaledCG.hpp>
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace kmps
+{
+
+template <class ExecutionSpace, class MemorySpace>
+class DeflatedCG
+{
+  public:
+    using vector = Kokkos::View<double*, MemorySpace>;
+    using matrix = typename ScaledCG<ExecutionSpace, MemorySpace>::matrix;
+    static constexpr bool available =
+        Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible;
+
+    DeflatedCG( const double tolerance, const int max_iterations )
+        : _tolerance( tolerance )
+        , _max_iterations( max_iterations )
+        , _slicer( tolerance, max_iterations, CGKernels::SingleLaunch )
+    {
+    }
+
+    void setProfiling( const bool on ) { _profile = on; }
+
+    // The number of aggregates of the last solve.
+    int aggregates() const { return _k; }
+
+    // Solves A x = b from the initial guess in x. cell_of_row(i): row i's cell of the coarse grid, in [0, cells).
+    // A's first entry in each row is its diagonal.
+    SolveInfo solve( const matrix& A, const vector& b, const vector& x, const Kokkos::View<int*, MemorySpace>& cell_of_row,
+                     const int cells )
+    {
+        ScopedRegion region( "kmps::ppe::solve" );
+        SolveInfo info;
+        const int n = A.numRows();
+        ExecutionSpace space;
+        Kokkos::Timer setup_timer;
+        reserve( n, A.nnz() );
+        const auto row_map = A.graph.row_map;
+        const auto entries = A.graph.entries;
+        const auto values = A.values;
+        const auto range = Kokkos::make_pair( 0, n );
+        const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
+                     q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
+        const auto agg = Kokkos::subview( _agg, range );
+
+        // Aggregates: the coarse cells that hold a row, numbered in the order of their first row.
+        space.fence();
+        _id_of_cell.assign( cells, -1 );
+        int k = 0;
+        for ( int i = 0; i < n; ++i )
+        {
+            int& id = _id_of_cell[cell_of_row( i )];
+            if ( id < 0 )
+                id = k++;
+            agg( i ) = id;
+        }
+        _k = k;
+
+        // A Z: row i's entries summed per aggregate of their column (at most the row's length of them, kept at
+        // the row's own offsets).
+        const auto az_count = _az_count;
+        const auto az_columns = _az_columns;
+        const auto az_values = _az_values;
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::AZ", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), [=]( const int i ) {
+                const int begin = row_map( i );
+                int count = 0;
+                for ( int e = begin; e < row_map( i + 1 ); ++e )
+                {
+                    const int a = agg( entries( e ) );
+                    int slot = 0;
+                    while ( slot < count && az_columns( begin + slot ) != a )
+                        ++slot;
+                    if ( slot == count )
+                    {
+                        az_columns( begin + count ) = a;
+                        az_values( begin + count ) = 0.0;
+                        ++count;
+                    }
+                    az_values( begin + slot ) += values( e );
+                }
+                az_count( i ) = count;
+            } );
+        space.fence();
+        // E = Z^T (A Z), factored.
+        _e_rows.clear();
+        _e_columns.clear();
+        _e_values.clear();
+        for ( int i = 0; i < n; ++i )
+            for ( int s = 0; s < az_count( i ); ++s )
+            {
+                _e_rows.push_back( agg( i ) );
+                _e_columns.push_back( az_columns( row_map( i ) + s ) );
+                _e_values.push_back( az_values( row_map( i ) + s ) );
+            }
+        if ( k > 0 && !_coarse.factor( k, _e_rows, _e_columns, _e_values ) )
+        {
+            info.residual = std::numeric_limits<double>::quiet_NaN(); // reported as a failed solve
+            return info;
+        }
+        if ( static_cast<int>( _c.size() ) < k )
+        {
+            _c.resize( k + k / 4 );
+            _e.resize( k + k / 4 );
+        }
+        info.setup_seconds = setup_timer.seconds();
+
+        // r = b - A x; D^-1; b.b.
+        double bb = 0.0;
+        Kokkos::parallel_reduce(
+            "kmps::ppe::deflation::start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i, double& sum ) {
+                double ax = 0.0;
+                for ( int e = row_map( i ); e < row_map( i + 1 ); ++e )
+                    ax += values( e ) * x( entries( e ) );
+                dinv( i ) = 1.0 / values( row_map( i ) );
+                r( i ) = b( i ) - ax;
+                sum += b( i ) * b( i );
+            },
+            Kokkos::Sum<double>( bb ) );
+        const double bnorm = std::sqrt( bb );
+        if ( bnorm == 0.0 )
+        {
+            Kokkos::deep_copy( x, 0.0 );
+            info.converged = true;
+            return info;
+        }
+        // r^ = P r = r - A Z E^-1 Z^T r; p = D^-1 r^; r^.z and r^.r^.
+        coarseSolve( space, n, r );
+        SumPair sums;
+        const double* e_coarse = _e.data();
+        Kokkos::parallel_reduce(
+            "kmps::ppe::deflation::project", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i, SumPair& s ) {
+                double ri = r( i );
+                for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
+                    ri -= az_values( e ) * e_coarse[az_columns( e )];
+                r( i ) = ri;
+                const double zi = dinv( i ) * ri;
+                p( i ) = zi;
+                s.first += ri * zi;
+                s.second += ri * ri;
+            },
+            sums );
+        info.residual = std::sqrt( sums.second ) / bnorm;
+
+        Kokkos::Timer timer;
+        iterate( space, A, x, sums.first, bnorm, info );
+
+        // x = x^ + Z E^-1 Z^T (b - A x^).
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::final_residual", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i ) {
+                double ax = 0.0;
+                for ( int e = row_map( i ); e < row_map( i + 1 ); ++e )
+                    ax += values( e ) * x( entries( e ) );
+                r( i ) = b( i ) - ax;
+            } );
+        coarseSolve( space, n, r );
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::correct", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i ) { x( i ) += e_coarse[agg( i )]; } );
+        space.fence();
+        if ( _profile )
+            info.iteration_seconds = timer.seconds();
+        info.converged = info.residual <= _tolerance;
+        return info;
+    }
+
+    std::size_t bytes() const
+    {
+        return 4 * sizeof( double ) * _r.extent( 0 ) + 2 * sizeof( int ) * _agg.extent( 0 ) +
+               sizeof( int ) * _az_columns.span() + sizeof( double ) * _az_values.span() +
+               _slicer.bytes();
+    }
+
+  private:
+    // _e = E^-1 Z^T v.
+    void coarseSolve( const ExecutionSpace& space, const int n, const vector& v )
+    {
+        space.fence();
+        std::fill( _c.begin(), _c.begin() + _k, 0.0 );
+        for ( int i = 0; i < n; ++i )
+            _c[_agg( i )] += v( i );
+        if ( _k > 0 )
+            _coarse.solve( _c.data(), _e.data() );
+    }
+
+    // The iterations, one kernel: one team of every thread; thread t takes the rows (and slices) of part t.
+    void iterate( const ExecutionSpace& space, const matrix& A, const vector& x, const double rz_start,
+                  const double bnorm, SolveInfo& info )
+    {
+        using policy = Kokkos::TeamPolicy<ExecutionSpace>;
+        using member = typename policy::member_type;
+        const int n = A.numRows();
+        const auto range = Kokkos::make_pair( 0, n );
+        const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
+                     q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
+        const auto agg = _agg;
+        const auto row_map = A.graph.row_map;
+        const auto az_count = _az_count;
+        const auto az_columns = _az_columns;
+        const auto az_values = _az_values;
+        const int team_size = policy( space, 1, 1 ).team_size_max( [=]( const member& ) {}, Kokkos::ParallelForTag() );
+        _slicer.sliceRows( space, A, team_size );
+        const SlicedRows<MemorySpace> sliced = _slicer.slicedRows();
+        const int k = _k;
+        if ( static_cast<int>( _partial.size() ) < team_size * k )
+            _partial.resize( team_size * k + k );
+        double* const partial = _partial.data();
+        double* const c = _c.data();
+        double* const e_coarse = _e.data();
+        const CoarseSolver* const coarse = &_coarse;
+        const double tolerance = _tolerance;
+        const int max_iterations = _max_iterations;
+        int iterations = 0;
+        double residual = info.residual;
+        const double residual_start = info.residual;
+        const auto body = [=, &iterations, &residual]( const member& team ) {
+            const int t = team.team_rank(), nt = team.team_size();
+            const int first = t * sliced.rows_per_part;
+            const int last = first + sliced.rows_per_part < n ? first + sliced.rows_per_part : n;
+            double* const mine = partial + t * k;
+            double rz = rz_start, res = residual_start;
+            int it = 0;
+            while ( res > tolerance && it < max_iterations )
+            {
+                // q = A p (slices of part t), and part t's sums of q per aggregate.
+                double unused = 0.0;
+                for ( int s = t * sliced.slices_per_part; s < ( t + 1 ) * sliced.slices_per_part; ++s )
+                    cgProductSlice( sliced, p, q, s, unused );
+                for ( int a = 0; a < k; ++a )
+                    mine[a] = 0.0;
+                for ( int i = first; i < last; ++i )
+                    mine[agg( i )] += q( i );
+                team.team_barrier();
+                // c = Z^T A p over the parts in their order; e = E^-1 c.
+                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, k ), [&]( const int a ) {
+                    double s = 0.0;
+                    for ( int u = 0; u < nt; ++u )
+                        s += partial[u * k + a];
+                    c[a] = s;
+                } );
+                team.team_barrier();
+                if ( t == 0 && k > 0 )
+                    coarse->solve( c, e_coarse );
+                team.team_barrier();
+                // w = P A p = q - A Z e, kept in q; p.w.
+                double pw = 0.0;
+                Kokkos::parallel_reduce(
+                    Kokkos::TeamThreadRange( team, nt ),
+                    [&]( const int part, double& sum ) {
+                        const int from = part * sliced.rows_per_part;
+                        const int to = from + sliced.rows_per_part < n ? from + sliced.rows_per_part : n;
+                        for ( int i = from; i < to; ++i )
+                        {
+                            double w = q( i );
+                            for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
+                                w -= az_values( e ) * e_coarse[az_columns( e )];
+                            q( i ) = w;
+                            sum += p( i ) * w;
+                        }
+                    },
+                    Kokkos::Sum<double>( pw ) );
+                if ( !( pw > 0.0 ) )
+                    break;
+                const double alpha = rz / pw;
+                SumPair next;
+                Kokkos::parallel_reduce(
+                    Kokkos::TeamThreadRange( team, n ),
+                    [&]( const int i, SumPair& sums ) { cgUpdateRow( x, r, p, q, dinv, alpha, i, sums ); },
+                    Kokkos::Sum<SumPair>( next ) );
+                const double beta = next.first / rz;
+                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, n ),
+                                      [&]( const int i ) { cgDirectionRow( p, r, dinv, beta, i ); } );
+                team.team_barrier();
+                rz = next.first;
+                ++it;
+                res = std::sqrt( next.second ) / bnorm;
+            }
+            if ( t == 0 )
+            {
+                iterations = it;
+                residual = res;
+            }
+        };
+        Kokkos::parallel_for( "kmps::ppe::deflation::iterate", policy( space, 1, team_size ), body );
+        space.fence();
+        info.iterations = iterations;
+        info.residual = residual;
+    }
+
+    void reserve( const int n, const int nnz )
+    {
+        if ( static_cast<int>( _r.extent( 0 ) ) < n )
+        {
+            const int capacity = n + n / 8;
+            auto alloc = [capacity]( const char* label ) {
+                return vector( Kokkos::view_alloc( Kokkos::WithoutInitializing, std::string( label ) ), capacity );
+            };
+            _r = alloc( "kmps::ppe::deflation::r" );
+            _p = alloc( "kmps::ppe::deflation::p" );
+            _q = alloc( "kmps::ppe::deflation::Ap" );
+            _dinv = alloc( "kmps::ppe::deflation::inverse_diagonal" );
+            _agg = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::aggregate" ), capacity );
+            _az_count = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::AZ_count" ), capacity );
+        }
+        if ( static_cast<int>( _az_columns.extent( 0 ) ) < nnz )
+        {
+            const int capacity = nnz + nnz / 8;
+            _az_columns = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::AZ_columns" ), capacity );
+            _az_values = Kokkos::View<double*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::AZ_values" ), capacity );
+        }
+    }
+
+    double _tolerance;
+    int _max_iterations;
+    bool _profile = false;
+    ScaledCG<ExecutionSpace, MemorySpace> _slicer; // its product by slices
+    vector _r, _p, _q, _dinv;
+    Kokkos::View<int*, MemorySpace> _agg, _az_count, _az_columns;
+    Kokkos::View<double*, MemorySpace> _az_values;
+    std::vector<int> _id_of_cell, _e_rows, _e_columns;
+    std::vector<double> _e_values, _c, _e, _partial;
+    CoarseSolver _coarse;
+    int _k = 0;
+};
+
+} // namespace kmps
