@@ -3,6 +3,8 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 
+#include <algorithm>
+
 namespace kmps
 {
 
@@ -11,6 +13,7 @@ struct CoarseSolver::Impl
     Eigen::SparseMatrix<double> E;
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
     std::vector<Eigen::Triplet<double>> triplets;
+    std::vector<int> outer, inner; // the pattern analysed last (ordering and symbolic factorization kept for it)
     mutable Eigen::VectorXd rhs, solution;
 };
 
@@ -32,7 +35,22 @@ bool CoarseSolver::factor( const int k, const std::vector<int>& rows, const std:
         m.triplets.emplace_back( rows[e], columns[e], values[e] );
     m.E.resize( k, k );
     m.E.setFromTriplets( m.triplets.begin(), m.triplets.end() );
-    m.ldlt.compute( m.E );
+    // The fill-reducing ordering and the symbolic factorization depend on the pattern only: kept while it stays
+    // the same from solve to solve (the aggregates are fixed cells; their coupling changes rarely).
+    m.E.makeCompressed();
+    const int* outer = m.E.outerIndexPtr();
+    const int* inner = m.E.innerIndexPtr();
+    const int nnz = static_cast<int>( m.E.nonZeros() );
+    const bool same = static_cast<int>( m.outer.size() ) == k + 1 && static_cast<int>( m.inner.size() ) == nnz &&
+                      std::equal( outer, outer + k + 1, m.outer.begin() ) &&
+                      std::equal( inner, inner + nnz, m.inner.begin() );
+    if ( !same )
+    {
+        m.ldlt.analyzePattern( m.E );
+        m.outer.assign( outer, outer + k + 1 );
+        m.inner.assign( inner, inner + nnz );
+    }
+    m.ldlt.factorize( m.E );
     m.rhs.resize( k );
     m.solution.resize( k );
     if ( m.ldlt.info() != Eigen::Success )

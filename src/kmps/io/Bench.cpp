@@ -57,7 +57,7 @@ struct Sample
     double cg_iteration = 0.0;            // s per iteration
     double cg_bandwidth = 0.0;            // B/s
     double list_builds = 0.0;             // per step
-    double cg_setup = 0.0;                // s per step (AMG setup)
+    double cg_setup = 0.0;                // s per step (AMG or deflation setup)
 };
 
 } // namespace
@@ -163,6 +163,10 @@ int benchCase( const Case& c, const BenchOptions& options )
     if ( c.pressure_solver == PressureSolver::AmgPcg )
         std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
                      1e3 * cg_setup );
+    else if ( c.deflation > 0.0 )
+        std::printf( "  deflation setup   %.3f ms/step (inside the CG stage: aggregates of %g l0, A Z, E = Z^T A Z "
+                     "factored)\n",
+                     1e3 * cg_setup, c.deflation );
     std::printf( "  neighbor lists    %.2f rebuilds/step (skin %.3g l0)\n", builds, c.neighbor_skin );
     std::printf( "  memory            peak host %.1f MiB; solver arrays %.1f MiB (%s), %.0f B/particle\n",
                  host_peak / 1048576.0, solver_bytes / 1048576.0,
