@@ -621,10 +621,15 @@ class Solver : public SolverBase
             "kmps::ppe::deflation::cells", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
             KOKKOS_LAMBDA( const int r ) {
                 const int i = particle_of( r );
-                const auto clamp = []( const int v, const int hi ) { return v < 0 ? 0 : ( v >= hi ? hi - 1 : v ); };
-                const int cx = clamp( static_cast<int>( math::floor( ( pos( i, 0 ) - lo0 ) / side ) ), nx );
-                const int cy = clamp( static_cast<int>( math::floor( ( pos( i, 1 ) - lo1 ) / side ) ), ny );
-                const int cz = dim == 3 ? clamp( static_cast<int>( math::floor( ( pos( i, 2 ) - lo2 ) / side ) ), nz ) : 0;
+                // Clamped before the conversion (a position outside the box, or not finite, takes an edge cell;
+                // the step's health check reports such a particle).
+                const auto cell = []( const double at, const int count ) {
+                    const double c = math::floor( at );
+                    return c >= 0.0 ? ( c < count ? static_cast<int>( c ) : count - 1 ) : 0;
+                };
+                const int cx = cell( ( pos( i, 0 ) - lo0 ) / side, nx );
+                const int cy = cell( ( pos( i, 1 ) - lo1 ) / side, ny );
+                const int cz = dim == 3 ? cell( ( pos( i, 2 ) - lo2 ) / side, nz ) : 0;
                 cell_of_row( r ) = ( cz * ny + cy ) * nx + cx;
             } );
         return _deflated.solve( system.A, system.b, x, Kokkos::subview( _cell_of_row, Kokkos::make_pair( 0, unknowns ) ),
