@@ -258,6 +258,22 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                 EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
             }
 
+        // A solution of the options beside the scaled CG: Eigen's to 1e-8, and its true residual ||b - A x|| / ||b||
+        // (not the one the iteration kept) below 1e-11 for their tolerance of 1e-12.
+        const auto expectSolution = [&]( const Kokkos::View<double*, mem>& p, const std::string& what ) {
+            const auto ph = test::toHostView( p );
+            Eigen::VectorXd xe( m );
+            double diff = 0.0, norm = 0.0;
+            for ( int i = 0; i < m; ++i )
+            {
+                xe( i ) = ph( i );
+                diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+                norm += reference( i ) * reference( i );
+            }
+            EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << what;
+            EXPECT_LT( ( rhs - A * xe ).norm() / rhs.norm(), 1.0e-11 ) << what << ": the true residual";
+        };
+
         // The CG preconditioned by block SSOR (Eisenstat's form): the same solution, its stopping residual the true
         // ||b - A x|| / ||b||, fewer iterations than the scaled CG; its rows grouped as the sweeps need them.
         int scg_iterations = 0;
@@ -280,17 +296,7 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                         EXPECT_TRUE( info.converged ) << what << ": " << info.residual;
                         EXPECT_GT( info.iterations, 3 ) << what;
                         EXPECT_LT( info.iterations, scg_iterations ) << what;
-                        const auto ph = test::toHostView( p );
-                        Eigen::VectorXd xe( m );
-                        double diff = 0.0, norm = 0.0;
-                        for ( int i = 0; i < m; ++i )
-                        {
-                            xe( i ) = ph( i );
-                            diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
-                            norm += reference( i ) * reference( i );
-                        }
-                        EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << what;
-                        EXPECT_LT( ( rhs - A * xe ).norm() / rhs.norm(), 1.0e-11 ) << what << ": the true residual";
+                        expectSolution( p, what );
 
                         const SsorRows<mem> rows = cg.rows();
                         ASSERT_EQ( rows.blocks, blocks );
@@ -356,17 +362,7 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                     EXPECT_LT( cg.aggregates(), m / 4 ) << what; // several rows per aggregate
                     EXPECT_GT( info.iterations, 2 ) << what;
                     EXPECT_LT( info.iterations, scg_iterations ) << what;
-                    const auto ph = test::toHostView( p );
-                    Eigen::VectorXd xe( m );
-                    double diff = 0.0, norm = 0.0;
-                    for ( int i = 0; i < m; ++i )
-                    {
-                        xe( i ) = ph( i );
-                        diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
-                        norm += reference( i ) * reference( i );
-                    }
-                    EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << what;
-                    EXPECT_LT( ( rhs - A * xe ).norm() / rhs.norm(), 1.0e-11 ) << what << ": the true residual";
+                    expectSolution( p, what );
                 }
 
 #ifdef KMPS_HAVE_HYPRE

@@ -18,7 +18,7 @@
 // The blocks are independent within a sweep: one thread takes whole blocks. The preconditioner depends on the
 // number of blocks only, and the dot products are summed per block and then over blocks in block order, so for a
 // given solver.blocks the single-launch form (CPU backends) gives the same bits for every thread count and on
-// Serial. By default there is one block per thread: the answer then depends on the thread count (within the
+// Serial. By default there are two blocks per thread: the answer then depends on the thread count (within the
 // tolerance). The three-kernel form (GPUs) sums blocks by Kokkos' reductions.
 #include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
@@ -190,7 +190,7 @@ class SsorCG
     using matrix = KokkosSparse::CrsMatrix<double, int, Kokkos::Device<ExecutionSpace, typename MemorySpace::memory_space>,
                                            void, int>;
 
-    // blocks: the number of blocks, 0 for the default: one per thread on CPU backends (each block boundary costs
+    // blocks: the number of blocks, 0 for the default: two per thread on CPU backends (each block boundary costs
     // iterations: 104, 135, 146 and 187 per step for 1, 2, 4 and 16 blocks on the 2D 20k case), one per 32 rows on
     // GPUs.
     SsorCG( const double tolerance, const int max_iterations, const double omega, const int blocks,
@@ -238,7 +238,10 @@ class SsorCG
         // Block by block: r = b - A x; rhat = (D~ + L)^-1 r; p = D~ rhat; the block's b.b, rhat.D~rhat and r.r,
         // summed over the blocks in their order (the same bits for any thread count).
         if ( static_cast<int>( _partials.extent( 0 ) ) < 3 * m.blocks )
+        {
             _partials = Kokkos::View<double*, MemorySpace>( "kmps::ppe::ssor::partials", 3 * m.blocks );
+            _partials_host = Kokkos::create_mirror_view( _partials );
+        }
         const auto partials = _partials;
         const int nb = m.blocks;
         Kokkos::parallel_for(
@@ -265,7 +268,8 @@ class SsorCG
                 partials( nb + blk ) = sum_rz;
                 partials( 2 * nb + blk ) = sum_rr;
             } );
-        const auto sums_host = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), partials );
+        Kokkos::deep_copy( _partials_host, partials );
+        const auto sums_host = _partials_host;
         double bb = 0.0, rz = 0.0, rr = 0.0;
         for ( int blk = 0; blk < nb; ++blk )
         {
@@ -297,14 +301,15 @@ class SsorCG
         return info;
     }
 
-    // The bytes an iteration must move at the least, for n rows and nnz entries: the matrix once and the upper
-    // halves again (values and columns), the row offsets twice; t gathered once (u gathered with it); the vectors
-    // of the sweeps (p, rhat, t; t, p, u, q) and of the update (x, t, r, q, rhat, u, and x, r, rhat back).
+    // The bytes an iteration must move at the least, for n rows and nnz entries: each off-diagonal entry once
+    // (values and columns: the upper ones in the backward sweep, the others in the forward sweep); per row, in the
+    // backward sweep the group bounds, D~ and its inverse, p (read and written), rhat and t; in the forward sweep
+    // the row bounds, D~ and its inverse, t, p, u and q; in the update x, r and rhat (read and written), t, q, u
+    // and D~.
     static double bytesPerIteration( const long n, const long nnz )
     {
-        const double off = static_cast<double>( nnz - n );
-        return 12.0 * ( nnz + 0.5 * off ) + 3.0 * 4.0 * n + 8.0 * ( 2 * n ) + 8.0 * ( 4 * n ) + 8.0 * ( 4 * n ) +
-               8.0 * ( 9 * n );
+        return 12.0 * static_cast<double>( nnz - n ) + ( 8.0 + 16.0 + 16.0 + 8.0 + 8.0 ) * n +
+               ( 16.0 + 16.0 + 8.0 + 8.0 + 16.0 ) * n + ( 48.0 + 24.0 + 8.0 ) * n;
     }
 
     std::size_t bytes() const
@@ -531,6 +536,7 @@ class SsorCG
     vector _r, _rhat, _p, _t, _u, _q;
     SsorRows<MemorySpace> _rows;
     Kokkos::View<double*, MemorySpace> _partials, _result;
+    typename Kokkos::View<double*, MemorySpace>::HostMirror _partials_host;
 };
 
 } // namespace kmps
