@@ -5,6 +5,8 @@
 #include <kmps/Lattice.hpp>
 #include <kmps/Particles.hpp>
 
+#include <cstdint>
+#include <limits>
 #include <vector>
 
 namespace kmps
@@ -19,9 +21,20 @@ struct Front
 // The connected front: fluid particle centres are binned along x (bins of width l0); walking from the first
 // occupied bin, the body ends before the first run of empty bins longer than `gap` (in l0). With band > 0 only
 // the fluid within `band` of the plane y = y_mid counts (the mid-plane front of a 3D case).
-template <class ExecutionSpace, class MemorySpace>
+// `combine` completes the partial results of particles held elsewhere (other ranks) on the host: combine.max(v)
+// replaces v with the largest over all of them, combine.any(bins) each bin with whether any of them has it set; the
+// default combines nothing.
+struct NoCombine
+{
+    void max( double& ) const {}
+    void any( int*, int ) const {}
+    void sum( double*, int ) const {}
+};
+
+template <class ExecutionSpace, class MemorySpace, class Combine = NoCombine>
 Front leadingEdge( const ExecutionSpace& space, const Particles<MemorySpace>& s, const double x_lo, const double x_hi,
-                   const double l0, const double gap, const double y_mid = 0.0, const double band = 0.0 )
+                   const double l0, const double gap, const double y_mid = 0.0, const double band = 0.0,
+                   const Combine& combine = Combine() )
 {
     Front f;
     const auto x = s.x;
@@ -41,6 +54,7 @@ Front leadingEdge( const ExecutionSpace& space, const Particles<MemorySpace>& s,
                 m = x( i, 0 );
         },
         Kokkos::Max<double>( xm ) );
+    combine.max( xm );
     f.x_max = xm;
 
     const int nbins = std::max( 1, static_cast<int>( std::ceil( ( x_hi - x_lo ) / l0 ) ) );
@@ -54,6 +68,7 @@ Front leadingEdge( const ExecutionSpace& space, const Particles<MemorySpace>& s,
             bins( b ) = 1; // every writer writes the same value: no atomic needed
         } );
     auto host = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), bins );
+    combine.any( host.data(), nbins );
     int first = 0;
     while ( first < nbins && !host( first ) )
         ++first;
@@ -77,6 +92,7 @@ Front leadingEdge( const ExecutionSpace& space, const Particles<MemorySpace>& s,
                 m = x( i, 0 );
         },
         Kokkos::Max<double>( xc ) );
+    combine.max( xc );
     f.x_connected = xc;
     return f;
 }
@@ -89,9 +105,9 @@ struct ProbeReading
 
 // A probe point reads the kernel-weighted average pressure of the fluid and wall particles around it, and the
 // pressure of one particle (given by id), as the paper's Fig. 4 does.
-template <class ExecutionSpace, class MemorySpace>
+template <class ExecutionSpace, class MemorySpace, class Combine = NoCombine>
 ProbeReading readProbe( const ExecutionSpace& space, const Operator& op, const Particles<MemorySpace>& s,
-                        const Vec3& point, const std::int64_t particle_id )
+                        const Vec3& point, const std::int64_t particle_id, const Combine& combine = Combine() )
 {
     const auto x = s.x;
     const auto p = s.p;
@@ -118,7 +134,39 @@ ProbeReading readProbe( const ExecutionSpace& space, const Operator& op, const P
         "kmps::probe::particle", Kokkos::RangePolicy<ExecutionSpace>( space, 0, s.n ),
         KOKKOS_LAMBDA( const int i, double& a ) { a += id( i ) == particle_id ? p( i ) : 0.0; },
         Kokkos::Sum<double>( pid ) );
-    return { wsum > 0.0 ? wp / wsum : 0.0, pid };
+    double sums[3] = { wp, wsum, pid };
+    combine.sum( sums, 3 );
+    return { sums[1] > 0.0 ? sums[0] / sums[1] : 0.0, sums[2] };
+}
+
+// The particle each probe follows: the pressure-carrying particle nearest to it in `initial`, a wall particle if
+// there is one (its id; -1 where there is none).
+inline std::vector<std::int64_t> probeParticles( const Case& c, const HostParticles& initial )
+{
+    std::vector<std::int64_t> ids;
+    for ( const auto& probe : c.probes )
+    {
+        std::int64_t best = -1;
+        double best_d2 = std::numeric_limits<double>::max();
+        int best_rank = 3;
+        for ( int i = 0; i < initial.size(); ++i )
+        {
+            if ( initial.type[i] == Dummy )
+                continue;
+            double d2 = 0.0;
+            for ( int a = 0; a < 3; ++a )
+                d2 += ( initial.x[3 * i + a] - probe.position[a] ) * ( initial.x[3 * i + a] - probe.position[a] );
+            const int rank = initial.type[i] == Wall ? 0 : 1;
+            if ( rank < best_rank || ( rank == best_rank && d2 < best_d2 ) )
+            {
+                best = initial.id[i];
+                best_d2 = d2;
+                best_rank = rank;
+            }
+        }
+        ids.push_back( best );
+    }
+    return ids;
 }
 
 } // namespace kmps

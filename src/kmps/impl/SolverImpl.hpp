@@ -108,28 +108,7 @@ class Solver : public SolverBase
         _u_limit = g > 0.0 ? 10.0 * std::sqrt( 2.0 * std::sqrt( g ) * c.tank_size[c.dim - 1] )
                            : std::numeric_limits<double>::infinity();
         // Each probe follows the pressure-carrying particle nearest to it at t = 0, a wall particle if any.
-        for ( const auto& probe : c.probes )
-        {
-            std::int64_t best = -1;
-            double best_d2 = std::numeric_limits<double>::max();
-            int best_rank = 3;
-            for ( int i = 0; i < initial.size(); ++i )
-            {
-                if ( initial.type[i] == Dummy )
-                    continue;
-                double d2 = 0.0;
-                for ( int a = 0; a < 3; ++a )
-                    d2 += ( initial.x[3 * i + a] - probe.position[a] ) * ( initial.x[3 * i + a] - probe.position[a] );
-                const int rank = initial.type[i] == Wall ? 0 : 1;
-                if ( rank < best_rank || ( rank == best_rank && d2 < best_d2 ) )
-                {
-                    best = initial.id[i];
-                    best_d2 = d2;
-                    best_rank = rank;
-                }
-            }
-            _probe_ids.push_back( best );
-        }
+        _probe_ids = probeParticles( c, initial );
         ExecutionSpace space;
         // Dummy particles carry no pressure: p = 0 for good (the scatter after each solve skips them).
         Kokkos::deep_copy( space, Kokkos::subview( _s.p, Kokkos::make_pair( _fluid + _walls, _s.n ) ), 0.0 );

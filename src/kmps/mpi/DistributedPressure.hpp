@@ -110,24 +110,24 @@ void multiply( const DistributedPressureSystem<ExecutionSpace, MemorySpace>& sys
 }
 
 // Assembles the rows of this rank's pressure unknowns (PressurePoisson.hpp's rows: the diagonal first, then the
-// unknown neighbors within re in list order), with the Density field as n*: an unknown is a fluid or wall
+// unknown neighbors within re in list order), with n* from `n_star`: an unknown is a fluid or wall
 // particle with n* >= beta_s n0, owned or ghost alike (a ghost carries its owner's n*, so both ranks agree).
 // `x` holds the positions of the local particles (owned, then ghosts) and `list` their neighbors, with rows for
 // the owned particles (NeighborSearch::build(space, x, owned + ghosts, owned, list)); the particles' halo must be
 // current. Collective (the offsets and the global ids of the ghost columns).
-template <class ExecutionSpace, class MemorySpace>
+// `type` and `n_star`: the types and n* of the local particles (owned, then ghosts), Views or slices.
+template <class ExecutionSpace, class MemorySpace, class Types, class NStar>
 DistributedPressureSystem<ExecutionSpace, MemorySpace>
 assemblePressureMatrix( const Operator& op, const PressureParameters& par, const double dt,
                         const DistributedParticles<ExecutionSpace, MemorySpace>& particles,
-                        const Kokkos::View<double* [3], MemorySpace>& x, const NeighborList<MemorySpace>& list )
+                        const Kokkos::View<double* [3], MemorySpace>& x, const NeighborList<MemorySpace>& list,
+                        const Types& type, const NStar& n_star )
 {
     ScopedRegion region( "kmps::mpi::ppe::assemble" );
     using system_type = DistributedPressureSystem<ExecutionSpace, MemorySpace>;
     system_type s;
     s.comm = particles.decomposition().comm();
     const int owned = particles.owned(), local = particles.size();
-    const auto type = Cabana::slice<Type>( particles.aosoa() );
-    const auto n_star = Cabana::slice<Density>( particles.aosoa() );
     const double threshold = par.surface_threshold * op.n0;
 
     // Owned unknowns -> rows, ghost unknowns -> ghost columns.
@@ -247,6 +247,18 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
     s.A = typename system_type::matrix( "kmps::mpi::ppe::matrix", rows, rows + ghost_columns, nnz, values, row_map,
                                         entries );
     return s;
+}
+
+// The same with the particles' Type and Density fields as the types and n*.
+template <class ExecutionSpace, class MemorySpace>
+DistributedPressureSystem<ExecutionSpace, MemorySpace>
+assemblePressureMatrix( const Operator& op, const PressureParameters& par, const double dt,
+                        const DistributedParticles<ExecutionSpace, MemorySpace>& particles,
+                        const Kokkos::View<double* [3], MemorySpace>& x, const NeighborList<MemorySpace>& list )
+{
+    return assemblePressureMatrix<ExecutionSpace, MemorySpace>( op, par, dt, particles, x, list,
+                                                                Cabana::slice<Type>( particles.aosoa() ),
+                                                                Cabana::slice<Density>( particles.aosoa() ) );
 }
 
 } // namespace kmps::mpi
