@@ -63,8 +63,10 @@ target_compile_options(kmps_cli PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -We
 
 # The distributed building blocks (KMPS_ENABLE_MPI): particles across ranks on Cabana, the distributed PPE.
 if(KMPS_ENABLE_MPI)
-  add_library(kmps_mpi STATIC kmps/mpi/Decomposition.cpp)
+  add_library(kmps_mpi STATIC kmps/mpi/Decomposition.cpp kmps/mpi/RunOnRanks.cpp)
   target_link_libraries(kmps_mpi PUBLIC kmps Cabana::Core MPI::MPI_CXX)
   target_compile_definitions(kmps_mpi PUBLIC KMPS_HAVE_MPI)
   target_compile_options(kmps_mpi PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+  # `mpirun -np N kmps run CASE`: the step loop on ranks.
+  target_link_libraries(kmps_cli PRIVATE kmps_mpi)
 endif()

@@ -8,6 +8,11 @@
 #include <kmps/io/Run.hpp>
 #include <kmps/Solver.hpp>
 #include <kmps/render/Render.hpp>
+#if defined( KMPS_HAVE_MPI )
+#include <kmps/mpi/RunOnRanks.hpp>
+
+#include <mpi.h>
+#endif
 
 #include <Kokkos_Core.hpp>
 
@@ -217,11 +222,38 @@ int main( int argc, char* argv[] )
     if ( args[0] != "run" && args[0] != "bench" )
         return fail( "unknown command '" + args[0] + "' (use run, bench, compare or render; see kmps --help)" );
     const bool bench = args[0] == "bench";
-    if ( const auto [ranks, variable] = launchedRanks(); ranks > 1 )
+    const auto [ranks, variable] = launchedRanks();
+#if defined( KMPS_HAVE_MPI )
+    // Several ranks: MPI for the rest of the process (finalized on every way out); the root alone prints.
+    struct MpiSession
+    {
+        bool on = false;
+        ~MpiSession()
+        {
+            if ( on )
+                MPI_Finalize();
+        }
+    } mpi_session;
+    if ( ranks > 1 )
+    {
+        if ( bench )
+            return fail( "bench: started as " + std::to_string( ranks ) + " MPI ranks (" + variable +
+                         "); kmps bench runs on one rank (a run on ranks reports its phase times)" );
+        MPI_Init( &argc, &argv );
+        mpi_session.on = true;
+        int rank = 0;
+        MPI_Comm_rank( MPI_COMM_WORLD, &rank );
+        if ( rank != 0 && !std::freopen( "/dev/null", "w", stdout ) )
+            return fail( "run: rank " + std::to_string( rank ) + " cannot close its standard output" );
+    }
+#else
+    if ( ranks > 1 )
         return fail( args[0] + ": started as " + std::to_string( ranks ) + " MPI ranks (" + variable +
-                     "); kmps runs a case on one rank, and each rank would run all of it" +
+                     "); this kmps was built without MPI and runs a case on one rank, and each rank would run all "
+                     "of it" +
                      ( bench ? "" : ", into the same output directory" ) +
-                     ". Start it without mpirun (README: The MPI variant)" );
+                     ". Start it without mpirun, or build with -DKMPS_ENABLE_MPI=ON (README: Running on many ranks)" );
+#endif
 
     kmps::RunOptions options;
     options.program = argv[0];
@@ -372,6 +404,16 @@ int main( int argc, char* argv[] )
     if ( const auto why = kmps::checkMemory( c, options.backend == "cuda", kmps::hostMemoryAvailable() );
          !why.empty() )
         return fail( why );
+#if defined( KMPS_HAVE_MPI )
+    // The rank count and the options, before anything is written (every rank finds the same; the root says it).
+    if ( ranks > 1 )
+        if ( const auto why = kmps::mpi::checkRanks( c, options.backend ); !why.empty() )
+        {
+            int rank = 0;
+            MPI_Comm_rank( MPI_COMM_WORLD, &rank );
+            return rank == 0 ? fail( why ) : 2;
+        }
+#endif
     // Last of the checks, as it creates the (empty) output directory.
     if ( !bench )
         if ( const auto why = kmps::checkWritable( options.output_dir ); !why.empty() )
@@ -388,6 +430,10 @@ int main( int argc, char* argv[] )
             bench_options.backend = options.backend;
             code = kmps::benchCase( c, bench_options );
         }
+#if defined( KMPS_HAVE_MPI )
+        else if ( ranks > 1 )
+            code = kmps::mpi::runCaseOnRanks( c, options, from.get() );
+#endif
         else
             code = kmps::runCase( c, options, from.get() );
     }

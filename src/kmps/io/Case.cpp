@@ -604,6 +604,8 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
     c.neighbor_skin = in.number( "method.neighbor_skin", c.neighbor_skin );
+    c.rebalance_interval = in.integer( "parallel.rebalance_interval", c.rebalance_interval );
+    c.rebalance_wall_weight = in.number( "parallel.wall_weight", c.rebalance_wall_weight );
 
     c.cg_tolerance = in.number( "solver.tolerance", c.cg_tolerance );
     c.cg_max_iterations = in.integer( "solver.max_iterations", c.cg_max_iterations );
@@ -762,6 +764,9 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "method.reorder_interval", "must not be negative (0: never reorder)" );
     if ( !( c.neighbor_skin >= 0.0 && c.neighbor_skin <= 4.0 ) )
         in.error( "method.neighbor_skin", "must be between 0 and 4 (in units of the spacing)" );
+    if ( c.rebalance_interval < 0 )
+        in.error( "parallel.rebalance_interval", "must not be negative (0: never rebalance)" );
+    within( "parallel.wall_weight", c.rebalance_wall_weight, 0.0, 1.0 );
     if ( !( c.cg_tolerance > 0.0 && c.cg_tolerance < 1.0 ) )
         in.error( "solver.tolerance", "must lie in (0, 1)" );
     if ( c.cg_max_iterations < 1 )
@@ -1164,6 +1169,8 @@ std::string resolvedCaseToml( const Case& c )
                         { "surface_level", c.surface_level } };
     output.insert( "probe", probes );
     t.insert( "output", output );
+    t.insert( "parallel", toml::table{ { "rebalance_interval", c.rebalance_interval },
+                                       { "wall_weight", c.rebalance_wall_weight } } );
     std::ostringstream os;
     os << "# kmps resolved case: every value the run used, in SI units\n";
     printToml( os, t, "" );

@@ -125,6 +125,10 @@ struct Case
 
     std::vector<Box> water; // blocks of fluid, filled on the lattice
 
+    // [parallel]: runs on several MPI ranks (mpirun -np N kmps run ...; one rank ignores it).
+    int rebalance_interval = 20;     // steps between moves of the block faces to share the weight (0: never)
+    double rebalance_wall_weight = 0.1; // a wall or dummy particle's weight in the balance, a fluid one's being 1
+
     // [output]
     double output_interval = 0.0;
     // A checkpoint into checkpoints/ every this much simulated time (the two latest are kept; 0: none), besides

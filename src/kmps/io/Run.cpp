@@ -114,11 +114,15 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     const fs::path dir( options.output_dir );
     const bool append = from && fs::exists( dir / "case.resolved.toml" ) &&
                         fs::equivalent( dir, fs::path( options.restart_dir ) );
-    if ( options.overwrite && !append )
-        for ( const char* marker : run_markers )
-            fs::remove_all( dir / marker );
-    fs::create_directories( dir / "frames" );
+    // On several ranks the root alone writes (and prints: the others' stdout is closed by their caller).
+    const bool root = options.root;
+    auto anyRank = [&]( const bool flag ) { return options.any_rank ? options.any_rank( flag ) : flag; };
+    if ( root )
     {
+        if ( options.overwrite && !append )
+            for ( const char* marker : run_markers )
+                fs::remove_all( dir / marker );
+        fs::create_directories( dir / "frames" );
         std::ofstream resolved( dir / "case.resolved.toml" );
         resolved << resolvedCaseToml( c );
     }
@@ -130,7 +134,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     int nfluid = 0;
     for ( int t : initial.type )
         nfluid += t == Fluid;
-    auto solver = createSolver( options.backend, c, initial );
+    auto solver = options.make_solver ? options.make_solver( c, initial ) : createSolver( options.backend, c, initial );
     const int threads = Kokkos::DefaultHostExecutionSpace().concurrency();
     if ( from )
     {
@@ -140,8 +144,9 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
                          "on from the same state, but not to the same bits\n",
                          from->backend.c_str(), from->threads, options.backend.c_str(), threads );
     }
-    std::printf( "kmps: %s, %dD, %d particles (%d fluid, %d wall and dummy), backend %s%s\n", c.title.c_str(), c.dim,
+    std::printf( "kmps: %s, %dD, %d particles (%d fluid, %d wall and dummy), backend %s%s%s\n", c.title.c_str(), c.dim,
                  initial.size(), nfluid, initial.size() - nfluid, options.backend.c_str(),
+                 options.ranks_note.empty() ? "" : ( ", " + options.ranks_note ).c_str(),
                  from ? ( ", continued from step " + std::to_string( from->state.step ) + " (t = " +
                           std::to_string( from->state.time ) + " s)" )
                             .c_str()
@@ -149,7 +154,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
 
     XdmfIndex xdmf( ( dir / "kmps.xdmf" ).string() );
     int frame_count = 0;
-    if ( append )
+    if ( append && root )
         for ( const auto& [name, summary] : keptFrames( dir, *from ) )
         {
             xdmf.addExisting( name, summary );
@@ -157,13 +162,15 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
         }
     // The surface is computed by the writer from the snapshot it writes, on the run's backend.
     std::unique_ptr<SurfaceExtractor> surface;
-    if ( c.surface )
+    if ( c.surface && root )
         surface = createSurfaceExtractor( options.backend, surfaceParams( c ) );
     double surface_seconds = 0.0;
     auto writeOutput = [&]( const long step ) {
         char name[64];
         std::snprintf( name, sizeof name, "frames/frame_%05d.h5", frame_count++ );
-        const HostParticles h = solver->snapshot();
+        const HostParticles h = solver->snapshot(); // collective on several ranks
+        if ( !root )
+            return;
         SurfaceMesh mesh;
         if ( surface )
         {
@@ -183,13 +190,24 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     }
     // A continued run keeps the rows up to its checkpoint's step and appends after them.
     const long kept_rows = append ? from->state.step : -1;
-    CsvWriter steps( ( dir / "steps.csv" ).string(),
-                     { "step", "t", "dt", "u_max", "cg_iterations", "cg_residual", "cg_converged", "unknowns",
-                       "escaped" },
-                     kept_rows );
-    CsvWriter fronts( ( dir / "front.csv" ).string(), { "step", "t", "T", "x_max", "x_connected", "Z", "Z_connected" },
-                      kept_rows );
-    CsvWriter probes( ( dir / "probes.csv" ).string(), probe_columns, kept_rows );
+    // The root alone has the CSV files (the other ranks' rows are dropped).
+    std::unique_ptr<CsvWriter> steps, fronts, probes;
+    if ( root )
+    {
+        steps = std::make_unique<CsvWriter>( ( dir / "steps.csv" ).string(),
+                                             std::vector<std::string>{ "step", "t", "dt", "u_max", "cg_iterations",
+                                                                       "cg_residual", "cg_converged", "unknowns",
+                                                                       "escaped" },
+                                             kept_rows );
+        fronts = std::make_unique<CsvWriter>(
+            ( dir / "front.csv" ).string(),
+            std::vector<std::string>{ "step", "t", "T", "x_max", "x_connected", "Z", "Z_connected" }, kept_rows );
+        probes = std::make_unique<CsvWriter>( ( dir / "probes.csv" ).string(), probe_columns, kept_rows );
+    }
+    const auto row = []( const std::unique_ptr<CsvWriter>& w, const std::vector<double>& values ) {
+        if ( w )
+            w->row( values );
+    };
 
     double g = 0.0;
     for ( double gd : c.gravity )
@@ -203,14 +221,14 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
         const double Z = a > 0.0 ? ( f.x_max + 0.5 * c.l0 ) / a : 0.0;
         const double Zc = a > 0.0 ? ( f.x_connected + 0.5 * c.l0 ) / a : 0.0;
         const double T = a > 0.0 ? t * std::sqrt( 2.0 * g / a ) : 0.0;
-        fronts.row( { double( step ), t, T, f.x_max, f.x_connected, Z, Zc } );
-        std::vector<double> row{ double( step ), t };
+        row( fronts, { double( step ), t, T, f.x_max, f.x_connected, Z, Zc } );
+        std::vector<double> values{ double( step ), t };
         for ( const auto& r : solver->probes() )
         {
-            row.push_back( r.average );
-            row.push_back( r.particle );
+            values.push_back( r.average );
+            values.push_back( r.particle );
         }
-        probes.row( row );
+        row( probes, values );
     };
 
     // Checkpoints: DIR/checkpoint.h5 when the run ends, and every checkpoint_interval into DIR/checkpoints/,
@@ -218,7 +236,9 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     double next_output = from ? from->next_output : c.output_interval;
     auto checkpoint = [&]( const fs::path& path ) {
         Checkpoint k;
-        k.state = solver->state();
+        k.state = solver->state(); // collective on several ranks
+        if ( !root )
+            return;
         k.case_toml = resolvedCaseToml( c );
         k.frames = frame_count;
         k.next_output = next_output;
@@ -228,14 +248,16 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     };
     std::vector<fs::path> periodic;
     auto periodicCheckpoint = [&]( const long step ) {
-        fs::create_directories( dir / "checkpoints" );
+        if ( root )
+            fs::create_directories( dir / "checkpoints" );
         char name[64];
         std::snprintf( name, sizeof name, "checkpoint_%09ld.h5", step );
         periodic.push_back( dir / "checkpoints" / name );
         checkpoint( periodic.back() );
         while ( periodic.size() > 2 )
         {
-            fs::remove( periodic.front() );
+            if ( root )
+                fs::remove( periodic.front() );
             periodic.erase( periodic.begin() );
         }
     };
@@ -255,7 +277,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     long step = first_step, cg_total = 0, escaped_total = 0;
     bool written = true;
     while ( solver->time() < c.end_time * ( 1.0 - 1.0e-12 ) && ( c.max_steps == 0 || step < c.max_steps ) &&
-            ( options.steps == 0 || step - first_step < options.steps ) && !stop_signal )
+            ( options.steps == 0 || step - first_step < options.steps ) && !anyRank( stop_signal != 0 ) )
     {
         StepInfo info;
         try
@@ -273,8 +295,8 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
         }
         step = info.step;
         cg_total += info.cg.iterations;
-        steps.row( { double( step ), info.time, info.dt, info.u_max, double( info.cg.iterations ), info.cg.residual,
-                     info.cg.converged ? 1.0 : 0.0, double( info.unknowns ), double( info.escaped.size() ) } );
+        row( steps, { double( step ), info.time, info.dt, info.u_max, double( info.cg.iterations ), info.cg.residual,
+                      info.cg.converged ? 1.0 : 0.0, double( info.unknowns ), double( info.escaped.size() ) } );
         if ( !info.escaped.empty() )
         {
             // tank.on_escape = "remove": the run goes on without them (a splash over the headroom, a particle
@@ -287,7 +309,8 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
                          "(tank.on_escape), %ld so far\n",
                          step, info.time, info.escaped.size(), ids.c_str(), info.escaped.size() > 5 ? ", ..." : "",
                          escaped_total );
-            solver = withoutParticles( options.backend, c, *solver, info.escaped );
+            if ( !options.make_solver ) // a solver on ranks has taken them out itself
+                solver = withoutParticles( options.backend, c, *solver, info.escaped );
         }
         if ( !info.cg.converged )
             std::fprintf( stderr, "kmps: warning: step %ld: CG stopped at residual %.3g after %d iterations\n", step,
@@ -326,8 +349,12 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     std::signal( SIGTERM, SIG_DFL );
     const long taken = step - first_step;
     const double wall = std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
-    if ( stop_signal )
+    if ( options.on_finish )
+        options.on_finish( *solver, wall );
+    if ( anyRank( stop_signal != 0 ) )
     {
+        if ( !stop_signal )
+            stop_signal = SIGTERM; // another rank's
         std::fprintf( stderr,
                       "kmps: stopped by %s after step %ld (t = %.6g s); the last frame is frame_%05d.h5 and the "
                       "checkpoint %s; go on with: %s run --restart %s\n",

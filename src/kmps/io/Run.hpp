@@ -2,7 +2,10 @@
 // A run: case -> particles -> step loop -> writers, in an output directory.
 #include <kmps/io/Case.hpp>
 #include <kmps/io/Checkpoint.hpp>
+#include <kmps/Solver.hpp>
 
+#include <functional>
+#include <memory>
 #include <string>
 
 namespace kmps
@@ -17,6 +20,15 @@ struct RunOptions
     long steps = 0;               // stop after this many steps of this invocation (0: at time.end)
     std::string restart_dir;      // the run a restart continues (its latest checkpoint)
     std::string program = "kmps"; // as invoked, for the closing message
+
+    // A run on several MPI ranks (mpi/RunOnRanks.cpp sets these; one rank leaves them as they are): every rank
+    // runs the step loop through `make_solver`'s collective solver, only the root writes files and prints, and
+    // `any_rank` makes a rank's flag (a stop signal) every rank's.
+    std::function<std::unique_ptr<SolverBase>( const Case&, const HostParticles& )> make_solver;
+    bool root = true;
+    std::function<bool( bool )> any_rank;
+    std::string ranks_note; // for the log: "4 MPI ranks as 2 x 2 blocks ..."
+    std::function<void( const SolverBase&, double wall_seconds )> on_finish; // on every rank, when the loop ends
 };
 
 // Refuses (with the reason) an output directory that holds an earlier run, unless overwrite; "" when usable.

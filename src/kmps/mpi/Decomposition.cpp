@@ -105,6 +105,16 @@ BlockDecomposition::BlockDecomposition( MPI_Comm comm, const Box& domain, const 
         throw DecompositionError( m.str() );
     }
 
+    for ( int d = 0; d < 3; ++d )
+    {
+        if ( _map.blocks[d] > BlockMap::max_blocks )
+            throw DecompositionError( "kmps: " + std::to_string( _size ) + " MPI ranks would put " +
+                                      std::to_string( _map.blocks[d] ) + " blocks along axis " + std::to_string( d ) +
+                                      "; at most " + std::to_string( BlockMap::max_blocks ) + " are supported" );
+        for ( int k = 0; k <= _map.blocks[d]; ++k )
+            _map.first[d][k] = ( k * _map.cells[d] ) / _map.blocks[d];
+    }
+
     const auto me = coordinates( _rank );
     for ( int dz = -1; dz <= 1; ++dz )
         for ( int dy = -1; dy <= 1; ++dy )
@@ -166,6 +176,44 @@ std::string BlockDecomposition::describe() const
     s << _size << ( _size == 1 ? " rank" : " ranks" ) << " as " << joined( _map.blocks, _map.dim )
       << " blocks of a " << joined( _map.cells, _map.dim ) << " cell grid (halo width " << _halo << " m)";
     return s.str();
+}
+
+bool BlockDecomposition::rebalance( const std::array<std::vector<double>, 3>& weight )
+{
+    bool moved = false;
+    for ( int d = 0; d < _map.dim; ++d )
+    {
+        const int n = _map.blocks[d], cells = _map.cells[d];
+        if ( n == 1 || static_cast<int>( weight[d].size() ) != cells )
+            continue;
+        std::vector<double> cumulative( cells + 1, 0.0 );
+        for ( int c = 0; c < cells; ++c )
+            cumulative[c + 1] = cumulative[c] + weight[d][c];
+        const double total = cumulative[cells];
+        if ( !( total > 0.0 ) )
+            continue;
+        // Face k at the cell boundary where the weight below comes nearest to k/n of the total, within the room
+        // that leaves a cell for every block.
+        int first[BlockMap::max_blocks + 1];
+        first[0] = 0;
+        first[n] = cells;
+        for ( int k = 1; k < n; ++k )
+        {
+            const double target = total * k / n;
+            const int least = first[k - 1] + 1, most = cells - ( n - k );
+            int best = least;
+            for ( int c = least; c <= most; ++c )
+                if ( std::fabs( cumulative[c] - target ) < std::fabs( cumulative[best] - target ) )
+                    best = c;
+            first[k] = best;
+        }
+        for ( int k = 0; k <= n; ++k )
+        {
+            moved = moved || first[k] != _map.first[d][k];
+            _map.first[d][k] = first[k];
+        }
+    }
+    return moved;
 }
 
 BlockDecomposition decomposeCase( MPI_Comm comm, const Case& c )

@@ -30,16 +30,23 @@ double haloWidth( const Case& c );
 // Plain data, copied into kernels.
 struct BlockMap
 {
+    static constexpr int max_blocks = 64; // per axis
     int dim = 2;
     double lo[3] = { 0.0, 0.0, 0.0 };
     double cell[3] = { 1.0, 1.0, 1.0 }; // cell side per axis (the box extent over the cell count: >= halo width)
     int cells[3] = { 1, 1, 1 };
     int blocks[3] = { 1, 1, 1 };
+    // Block k along an axis holds cells [first[axis][k], first[axis][k + 1]), at least one; first[axis][blocks]
+    // = cells. Evenly at the start (floor(k C / n)), moved by a rebalance.
+    int first[3][max_blocks + 1] = {};
 
-    // The block along `axis` that holds cell c: block k holds cells [floor(k C / n), floor((k+1) C / n)).
+    // The block along `axis` that holds cell c.
     KOKKOS_INLINE_FUNCTION int blockOfCell( const int axis, const int c ) const
     {
-        return ( ( c + 1 ) * blocks[axis] - 1 ) / cells[axis];
+        int k = 0;
+        while ( k + 1 < blocks[axis] && first[axis][k + 1] <= c )
+            ++k;
+        return k;
     }
     KOKKOS_INLINE_FUNCTION int cellOf( const int axis, const double x ) const
     {
@@ -63,7 +70,7 @@ struct BlockMap
     // The lower face of block k along axis (k = blocks: the upper face of the last one).
     KOKKOS_INLINE_FUNCTION double face( const int axis, const int k ) const
     {
-        return lo[axis] + cell[axis] * static_cast<double>( ( k * cells[axis] ) / blocks[axis] );
+        return lo[axis] + cell[axis] * static_cast<double>( first[axis][k] );
     }
 };
 
@@ -94,6 +101,11 @@ class BlockDecomposition
     const std::vector<int>& neighbors() const { return _neighbors; }
     // One line: "4 ranks as 2 x 2 blocks of a 33 x 15 cell grid (cell 0.051 m)".
     std::string describe() const;
+
+    // Moves the block faces so that the blocks of each axis share the weight evenly: `weight[axis][c]` is the
+    // weight in the slab of cells c along that axis (the same on every rank), each block keeps at least one cell.
+    // Returns whether a face moved. (The split stays a product of one split per axis.)
+    bool rebalance( const std::array<std::vector<double>, 3>& weight );
 
   private:
     MPI_Comm _comm;

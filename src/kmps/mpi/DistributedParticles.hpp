@@ -50,6 +50,8 @@ class DistributedParticles
     }
 
     const BlockDecomposition& decomposition() const { return _decomposition; }
+    // New block faces (BlockDecomposition::rebalance); the particles go to their new owners at the next migrate().
+    bool rebalance( const std::array<std::vector<double>, 3>& weight ) { return _decomposition.rebalance( weight ); }
     aosoa_type& aosoa() { return _aosoa; }
     const aosoa_type& aosoa() const { return _aosoa; }
     int owned() const { return _owned; }

@@ -31,6 +31,7 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -55,6 +56,12 @@ struct PhaseTimes
     long steps = 0;
     long cg_iterations = 0;
     long halo_rebuilds_mid_step = 0; // a particle moved too far within a step for the halo of x^k
+    // What this rank sent to other ranks (messages to itself not counted).
+    double halo_bytes = 0.0;    // particles and fields to ghosts, the CG's search directions included
+    double migrate_bytes = 0.0; // particles to new owners
+    long messages = 0;          // point-to-point messages (halo gathers and migrations; not the allreduces)
+    long rebalances = 0, faces_moved = 0; // balance checks, and those that moved a face
+    long allreduces = 0;
 };
 
 // Completes a rank's partial front and probe sums over all ranks (Diagnostics.hpp's Combine).
@@ -103,6 +110,8 @@ class DistributedSolver : public SolverBase
         _particles.sortByCell();
         _particles.updateHalo();
         pull();
+        if ( c.rebalance_interval > 0 && rebalance() )
+            exchangeAll();
         // n^0 at the initial positions, kept as n^{k-1} too.
         buildList( *_search_pressure, _list_pressure );
         timed( _times.density, [&] {
@@ -178,6 +187,7 @@ class DistributedSolver : public SolverBase
             numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, owned() );
         } );
         timed( _times.halo, [&] { _scalar_halo.update( _n_star ); } );
+        countHalo( sizeof( double ) );
 
         // 3. The PPE rows of the owned unknowns, Eq. 7's source, the distributed scaled CG from p^k.
         const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility };
@@ -204,6 +214,11 @@ class DistributedSolver : public SolverBase
         } );
         SolveInfo info;
         timed( _times.solve, [&] { info = _cg.solve( system, b, x ); } );
+        // Each product brings the search direction's ghost columns (one before the loop), each iteration two
+        // allreduces (three at the start).
+        for ( int e = 0; e <= info.iterations; ++e )
+            countHalo( sizeof( double ) );
+        _times.allreduces += 2 * info.iterations + 1 + 2; // and the numbering's exscan and sum
 
         // 4-5b. p on the owned particles (zero off the unknowns, clamped), on the ghosts, then Eq. 5 and the
         // correction of the owned fluid.
@@ -222,6 +237,7 @@ class DistributedSolver : public SolverBase
                 } );
         } );
         timed( _times.halo, [&] { _scalar_halo.update( _s.p ); } );
+        countHalo( sizeof( double ) );
         grow( _grad_p, owned(), "kmps::mpi::pressure_gradient" );
         timed( _times.update, [&] {
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, owned(),
@@ -230,7 +246,10 @@ class DistributedSolver : public SolverBase
         _time += dt;
         ++_step;
 
-        // Owners of x^{k+1}, the new halo, and n^{k+1} (n^k becomes n^{k-1}).
+        // Owners of x^{k+1} (new faces every parallel.rebalance_interval steps), the new halo, and n^{k+1} (n^k
+        // becomes n^{k-1}).
+        if ( c.rebalance_interval > 0 && _step % c.rebalance_interval == 0 )
+            rebalance();
         exchangeAll();
         buildList( *_search_pressure, _list_pressure );
         grow( _n_next, owned(), "kmps::mpi::number_density_next" );
@@ -574,6 +593,8 @@ class DistributedSolver : public SolverBase
             _particles.gather();
             pullGhostsMoving();
         } );
+        countHalo( particle_bytes );
+        ++_times.allreduces;
     }
 
     // x and u of the ghosts from the AoSoA (after a gather).
@@ -598,6 +619,20 @@ class DistributedSolver : public SolverBase
     void exchangeAll()
     {
         pushOwned();
+        {
+            // The owned particles that go elsewhere, and the ranks they go to (one message each way per neighbor).
+            const auto x = _s.x;
+            const auto map = _particles.decomposition().map();
+            const int me = rank();
+            int leaving = 0;
+            Kokkos::parallel_reduce(
+                "kmps::mpi::leaving", Kokkos::RangePolicy<ExecutionSpace>( 0, owned() ),
+                KOKKOS_LAMBDA( const int i, int& sum ) { sum += map.rankOf( x( i, 0 ), x( i, 1 ), x( i, 2 ) ) != me; },
+                leaving );
+            _times.migrate_bytes += static_cast<double>( leaving ) * particle_bytes;
+            _times.messages += neighborRanks();
+            ++_times.allreduces; // the migration's planning
+        }
         timed( _times.migrate, [&] {
             _particles.migrate();
             _particles.sortByCell();
@@ -606,15 +641,69 @@ class DistributedSolver : public SolverBase
             _particles.updateHalo();
             pull();
         } );
+        countHalo( particle_bytes );
     }
+
+    // The block faces moved to share the weight (fluid 1, walls and dummies parallel.wall_weight) by axis.
+    // Collective; returns whether a face moved.
+    bool rebalance()
+    {
+        Kokkos::Timer timer;
+        const BlockMap map = _particles.decomposition().map();
+        std::array<std::vector<double>, 3> weight;
+        for ( int d = 0; d < map.dim; ++d )
+            weight[d].assign( map.cells[d], 0.0 );
+        const auto x = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.x );
+        const auto type = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.type );
+        for ( int i = 0; i < owned(); ++i )
+        {
+            const double w = type( i ) == Fluid ? 1.0 : _case.rebalance_wall_weight;
+            for ( int d = 0; d < map.dim; ++d )
+                weight[d][map.cellOf( d, x( i, d ) )] += w;
+        }
+        for ( int d = 0; d < map.dim; ++d )
+            MPI_Allreduce( MPI_IN_PLACE, weight[d].data(), map.cells[d], MPI_DOUBLE, MPI_SUM,
+                           _particles.decomposition().comm() );
+        _times.allreduces += map.dim;
+        const bool moved = _particles.rebalance( weight );
+        ++_times.rebalances;
+        _times.faces_moved += moved;
+        _times.migrate += timer.seconds();
+        return moved;
+    }
+
+    // One gather through the halo of `bytes` per ghost.
+    void countHalo( const double bytes )
+    {
+        const auto& halo = *_particles.halo();
+        double sent = 0.0;
+        for ( int k = 0; k < static_cast<int>( halo.numNeighbor() ); ++k )
+            if ( halo.neighborRank( k ) != rank() )
+                sent += static_cast<double>( halo.numExport( k ) );
+        _times.halo_bytes += sent * bytes;
+        _times.messages += neighborRanks();
+    }
+
+    // The other ranks this one exchanges with (the blocks around its own).
+    int neighborRanks() const
+    {
+        int count = 0;
+        for ( const int r : _particles.decomposition().neighbors() )
+            count += r != rank();
+        return count;
+    }
+
+    // x, u, p, n^k, n^{k-1}, type, id.
+    static constexpr double particle_bytes = 9 * sizeof( double ) + sizeof( int ) + sizeof( std::int64_t );
 
     void buildList( NeighborSearch<ExecutionSpace, memory>& search, NeighborList<memory>& list )
     {
         timed( _times.neighbors, [&] { search.build( ExecutionSpace(), _s.x, local(), owned(), list ); } );
     }
 
-    double globalMaxSpeed() const
+    double globalMaxSpeed()
     {
+        ++_times.allreduces;
         double u = maxFluidSpeed( ExecutionSpace(), _s, owned() );
         MPI_Allreduce( MPI_IN_PLACE, &u, 1, MPI_DOUBLE, MPI_MAX, _particles.decomposition().comm() );
         return u;
