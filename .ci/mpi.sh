@@ -42,7 +42,7 @@ work=$top/build-mpi
 mkdir -p "$work"
 cmake -S . -B "$work" -G Ninja -DCMAKE_BUILD_TYPE=Release -DKMPS_ENABLE_MPI=ON -DCMAKE_PREFIX_PATH="$prefix" \
       >"$work/configure.log" 2>&1 || { tail -n 40 "$work/configure.log" >&2; exit 1; }
-cmake --build "$work" -j "${KMPS_JOBS:-$(nproc)}" --target kmps_mpi_tests kmps_mpi_decompose >"$work/build.log" 2>&1 ||
+cmake --build "$work" -j "${KMPS_JOBS:-$(nproc)}" --target kmps_mpi_tests kmps_mpi_decompose kmps_cli >"$work/build.log" 2>&1 ||
   { grep -E "error" "$work/build.log" | head -n 40 >&2; exit 1; }
 echo "mpi: built in $(( SECONDS - start )) s"
 (cd "$work" && ctest -L mpi --output-on-failure)

@@ -36,3 +36,8 @@ add_test(NAME mpi_decompose_np3
 set_tests_properties(mpi_decompose_np3 PROPERTIES PASS_REGULAR_EXPRESSION "3 ranks as 3 x 1 blocks of a 3 x 1 cell grid")
 set_tests_properties(mpi_refuse_np4 mpi_decompose_np3 PROPERTIES LABELS mpi RUN_SERIAL TRUE TIMEOUT 120
                                                                   ENVIRONMENT "${env}")
+# `mpirun -np N kmps run`: the same series as one rank, a restart on another rank count, the refusals.
+add_test(NAME mpi_run_ranks
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/run_ranks.sh $<TARGET_FILE:kmps_cli> ${PROJECT_SOURCE_DIR}/cases
+                 ${CMAKE_CURRENT_BINARY_DIR}/run_ranks ${mpirun} ${MPIEXEC_NUMPROC_FLAG})
+set_tests_properties(mpi_run_ranks PROPERTIES LABELS mpi RUN_SERIAL TRUE TIMEOUT 600 ENVIRONMENT "${env}")
