@@ -293,6 +293,11 @@ class NeighborSearch
         for ( int k = 0; k < stencil_width * stencil_width; ++k )
             grid.reach[k] = _reach[k];
         auto count = _row_count;
+        if ( n == 0 ) // no rows (a rank that holds no fluid): an empty list
+        {
+            Kokkos::deep_copy( space, Kokkos::subview( list.offsets, 0 ), 0 );
+            return;
+        }
 
         if ( _row_capacity == 0 )
         {

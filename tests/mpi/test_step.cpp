@@ -108,9 +108,9 @@ TEST_F( Step, DamBreak2DFrontAtPointThreeSeconds )
     const Front a = single->front(), b = distributed.front();
     if ( worldRank() == 0 )
         std::printf( "[ %d ranks ] front at t = 0.3 s after %ld / %ld steps: x_max %.6f / %.6f m, connected %.6f / "
-                     "%.6f m; halo rebuilt within a step %ld times\n",
+                     "%.6f m; halo and lists built %ld times\n",
                      worldSize(), steps_single, steps_distributed, a.x_max, b.x_max, a.x_connected, b.x_connected,
-                     distributed.phaseTimes().halo_rebuilds_mid_step );
+                     distributed.phaseTimes().halo_builds );
     EXPECT_EQ( steps_single, steps_distributed );
     EXPECT_NEAR( b.x_max, a.x_max, 0.005 * a.x_max );
     EXPECT_NEAR( b.x_connected, a.x_connected, 0.005 * a.x_connected );

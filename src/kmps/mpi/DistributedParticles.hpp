@@ -2,7 +2,8 @@
 // The particles of one rank in a Cabana AoSoA: the owned particles first, then the ghosts (copies of other ranks'
 // particles within the halo width of this rank's block). One exchange follows CabanaMD's step loop:
 //   migrate()     owned particles to the rank whose block holds them (Cabana::Distributor), ghosts dropped;
-//   sortByCell()  re-bin the owned particles by cell of the block (locality, as the single-node reorder does);
+//   sortByCell()  re-bin the owned particles by type (fluid, wall, dummy), then by cell of the block (locality,
+//                 and each stage's rows one range, as the single-node solver keeps them);
 //   updateHalo()  the ghost lists rebuilt from the owned positions (Cabana::Halo) and every field gathered;
 //   gather()      the fields gathered again through the same halo (owner -> ghost), positions included.
 #include <kmps/KokkosCompat.hpp>
@@ -167,8 +168,9 @@ class DistributedParticles
         _halo.reset();
     }
 
-    // The owned particles binned by cell of this rank's block (cells of a quarter of the halo width; particles
-    // outside the block go to its border cells). Ghosts are dropped, as after migrate().
+    // The owned particles binned by type (fluid, then wall, then dummy) and within a type by cell of this rank's
+    // block (cells of a quarter of the halo width; particles outside the block go to its border cells). Ghosts are
+    // dropped, as after migrate(). Afterwards ownedOfType(t) counts the owned particles of types up to t.
     void sortByCell()
     {
         ScopedRegion region( "kmps::mpi::sort" );
@@ -176,7 +178,10 @@ class DistributedParticles
         _ghosts = 0;
         _halo.reset();
         if ( _owned == 0 )
+        {
+            countTypes();
             return;
+        }
         const Box block = _decomposition.block( _decomposition.rank() );
         const int dim = _decomposition.dim();
         const double side = 0.25 * _decomposition.haloWidth();
@@ -190,6 +195,8 @@ class DistributedParticles
         const int nx = cells[0], ny = cells[1], nz = cells[2];
         const double lx = lo[0], ly = lo[1], lz = lo[2];
         const auto x = Cabana::slice<Position>( _aosoa );
+        const auto type = Cabana::slice<Type>( _aosoa );
+        const int ncells = nx * ny * nz;
         Kokkos::View<int*, MemorySpace> key( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::mpi::sort::cell" ),
                                              _owned );
         Kokkos::parallel_for(
@@ -200,11 +207,15 @@ class DistributedParticles
                 const int cx = index( ( x( i, 0 ) - lx ) / side, nx );
                 const int cy = index( ( x( i, 1 ) - ly ) / side, ny );
                 const int cz = index( ( x( i, 2 ) - lz ) / side, nz );
-                key( i ) = cx + nx * ( cy + ny * cz );
+                key( i ) = type( i ) * ncells + cx + nx * ( cy + ny * cz );
             } );
-        const auto bins = Cabana::binByKey( key, nx * ny * nz );
+        const auto bins = Cabana::binByKey( key, 3 * ncells );
         Cabana::permute( bins, _aosoa );
+        countTypes();
     }
+
+    // Owned particles of type t or lower (Fluid, Wall, Dummy), after sortByCell(): they are the first ones.
+    int ownedOfType( const int t ) const { return _of_type[t]; }
 
     // The ghost lists from the owned positions: each owned particle goes as a ghost to every neighbor rank whose
     // owned region (its block, open to infinity at the domain's boundary) grown by the halo width holds it; then
@@ -320,7 +331,24 @@ class DistributedParticles
     }
 
   private:
+    void countTypes()
+    {
+        const auto type = Cabana::slice<Type>( _aosoa );
+        int fluid = 0, wall = 0;
+        Kokkos::parallel_reduce(
+            "kmps::mpi::sort::types", Kokkos::RangePolicy<ExecutionSpace>( 0, _owned ),
+            KOKKOS_LAMBDA( const int i, int& f, int& w ) {
+                f += type( i ) == Fluid;
+                w += type( i ) == Wall;
+            },
+            fluid, wall );
+        _of_type[0] = fluid;
+        _of_type[1] = fluid + wall;
+        _of_type[2] = _owned;
+    }
+
     BlockDecomposition _decomposition;
+    int _of_type[3] = { 0, 0, 0 };
     aosoa_type _aosoa;
     int _owned = 0, _ghosts = 0;
     bool _to_neighbors = true;

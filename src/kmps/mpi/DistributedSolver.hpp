@@ -1,17 +1,21 @@
 #pragma once
 // The MPS step on several ranks: the five stages of Solver (impl/SolverImpl.hpp) on each rank's owned particles,
 // with the ghosts of DistributedParticles brought up to date wherever a stage reads a neighbor's value that has
-// changed since. One step:
-//   prediction   velocity list at x^k over owned + ghosts, viscosity and gravity on the owned fluid;
-//                x*, u* to the ghosts (or a new halo at x*, should a particle have moved too far); collisions with
-//                the pressure list at x*, and x*, u* to the ghosts again;
-//   density      n* of the owned rows at x*, then to the ghosts (the free-surface rule reads a ghost's n*);
+// changed since. The halo (width: the largest radius + the skin) and both neighbor lists (each radius + the skin)
+// are built together, and serve while no fluid particle has moved half the skin since, as the single-node Verlet
+// lists do; until then a change reaches the ghosts by a gather through the same halo, after that the particles
+// migrate to their owners and halo and lists are built anew (updateGhosts). One step:
+//   prediction   viscosity (velocity list) and gravity on the owned fluid, x* and u* to the ghosts; collisions
+//                (pressure list), and x*, u* to the ghosts again;
+//   density      n* of the owned fluid and wall rows at x*, then on the ghosts (the free-surface rule reads a
+//                ghost's n*);
 //   PPE          the rows of the owned unknowns (DistributedPressure.hpp), the source of Eq. 7 (or the standard
 //                one), the distributed scaled CG warm-started from p^k;
-//   correction   p to the ghosts, Eq. 5 and the update of the owned fluid;
-//   exchange     migrate to the owners of x^{k+1}, re-bin, a new halo (every field gathered), n^{k+1}.
+//   correction   p to the ghosts, Eq. 5 and the update of the owned fluid; x^{k+1} to the ghosts (every
+//                parallel.rebalance_interval steps new block faces and a migration), n^{k+1}.
 // The state between steps lives in the particles' AoSoA (x, u, p, n^k, n^{k-1}, type, id), so that a migration
-// carries all of it; the stages run on plain Views of the local particles, copied from and to it.
+// carries all of it; the stages run on plain Views of the local particles (owned: fluid, wall, dummy; then the
+// ghosts), copied from and to it.
 // What it runs: the paper's schemes (weights, radii, sources, collisions, clamping, compressibility, the
 // corrected gradient) with the scaled CG. Particle shifting, deflation, SSOR-PCG and hypre are refused.
 #include <kmps/Density.hpp>
@@ -55,7 +59,7 @@ struct PhaseTimes
     double update = 0.0;    // prediction, collisions, gradient and correction
     long steps = 0;
     long cg_iterations = 0;
-    long halo_rebuilds_mid_step = 0; // a particle moved too far within a step for the halo of x^k
+    long halo_builds = 0; // migrations with a new halo and new lists (a fluid particle moved half the skin)
     // What this rank sent to other ranks (messages to itself not counted).
     double halo_bytes = 0.0;    // particles and fields to ghosts, the CG's search directions included
     double migrate_bytes = 0.0; // particles to new owners
@@ -113,9 +117,8 @@ class DistributedSolver : public SolverBase
         if ( c.rebalance_interval > 0 && rebalance() )
             exchangeAll();
         // n^0 at the initial positions, kept as n^{k-1} too.
-        buildList( *_search_pressure, _list_pressure );
         timed( _times.density, [&] {
-            numberDensity( ExecutionSpace(), _op_pressure, _s.x, _list_pressure, _s.density, owned() );
+            numberDensity( ExecutionSpace(), _op_pressure, _s.x, _list_pressure, _s.density, pressureRows() );
         } );
         Kokkos::deep_copy( _s.density_prev, _s.density );
         _u_max = globalMaxSpeed();
@@ -158,33 +161,28 @@ class DistributedSolver : public SolverBase
             throw BlowUp( os.str() );
         }
 
-        // 5a. Prediction at x^k: the velocity list over owned and ghosts (the halo was built at x^k).
-        buildList( *_search_velocity, _list_velocity );
+        // 5a. Prediction at x^k with the velocity list (the halo and both lists hold at x^k: updateGhosts()).
         grow( _lap_u, owned(), "kmps::mpi::velocity_laplacian" );
         timed( _times.update, [&] {
-            predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, owned() );
+            predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluidRows() );
         } );
-        refreshGhosts();
-        buildList( *_search_pressure, _list_pressure );
+        updateGhosts();
         if ( c.collision )
         {
             const double distance = c.collision_distance * c.l0;
-            // The pressure list holds every pair a collision can involve when its radius is the larger.
-            if ( !( distance < _op_pressure.re ) )
-                buildList( *_search_velocity, _list_velocity );
             grow( _du, owned(), "kmps::mpi::collision_velocity" );
             timed( _times.update, [&] {
+                // The pressure list holds every pair a collision can involve when its radius is the larger.
                 collide( space, distance, c.restitution, dt, _s,
-                         distance < _op_pressure.re ? _list_pressure : _list_velocity, _du, owned() );
+                         distance < _op_pressure.re ? _list_pressure : _list_velocity, _du, fluidRows() );
             } );
-            refreshGhosts();
-            buildList( *_search_pressure, _list_pressure );
+            updateGhosts();
         }
 
         // 1-2 at x*: n* of the owned rows, then on the ghosts.
         grow( _n_star, local(), "kmps::mpi::number_density_predicted" );
         timed( _times.density, [&] {
-            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, owned() );
+            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, pressureRows() );
         } );
         timed( _times.halo, [&] { _scalar_halo.update( _n_star ); } );
         countHalo( sizeof( double ) );
@@ -240,7 +238,7 @@ class DistributedSolver : public SolverBase
         countHalo( sizeof( double ) );
         grow( _grad_p, owned(), "kmps::mpi::pressure_gradient" );
         timed( _times.update, [&] {
-            correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, owned(),
+            correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluidRows(),
                      c.gradient == GradientKind::Corrected, system.column_of );
         } );
         _time += dt;
@@ -248,16 +246,16 @@ class DistributedSolver : public SolverBase
 
         // Owners of x^{k+1} (new faces every parallel.rebalance_interval steps), the new halo, and n^{k+1} (n^k
         // becomes n^{k-1}).
-        if ( c.rebalance_interval > 0 && _step % c.rebalance_interval == 0 )
-            rebalance();
-        exchangeAll();
-        buildList( *_search_pressure, _list_pressure );
+        if ( c.rebalance_interval > 0 && _step % c.rebalance_interval == 0 && rebalance() )
+            exchangeAll();
+        else
+            updateGhosts();
         grow( _n_next, owned(), "kmps::mpi::number_density_next" );
         timed( _times.density, [&] {
-            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_next, owned() );
+            numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_next, pressureRows() );
             const auto n_next = _n_next, n_k = _s.density, n_prev = _s.density_prev;
             Kokkos::parallel_for(
-                "kmps::mpi::density::shift", Kokkos::RangePolicy<ExecutionSpace>( 0, owned() ),
+                "kmps::mpi::density::shift", Kokkos::RangePolicy<ExecutionSpace>( 0, pressureRows() ),
                 KOKKOS_LAMBDA( const int i ) {
                     n_prev( i ) = n_k( i );
                     n_k( i ) = n_next( i );
@@ -547,6 +545,7 @@ class DistributedSolver : public SolverBase
             } );
         _scalar_halo = ColumnHalo<ExecutionSpace, memory, double>( _particles.halo(), rows, ghost, owned_count, ghost_count );
         Kokkos::deep_copy( _x_halo, _s.x );
+        buildLists();
     }
 
     // The owned particles' state from the stage Views into the AoSoA.
@@ -573,18 +572,17 @@ class DistributedSolver : public SolverBase
         Kokkos::fence( "kmps::mpi::push" );
     }
 
-    // x and u of the owned particles to their ghosts, through the halo built at x^k, as long as no particle has
-    // moved so far since that every pair within the pressure radius is still among owned and ghosts; else the
-    // particles go to their owners and a new halo is built (also from the ghosts' point of view: collective).
-    void refreshGhosts()
+    // The ghosts brought up to date after the owned particles moved. The halo (width: largest radius + skin) and
+    // the lists (each radius + skin), built together at x_ref, hold every pair within each radius while no fluid
+    // particle anywhere has moved half the skin since, as the single-node Verlet lists do: then x and u go to the
+    // ghosts through the halo; else the particles go to their owners and halo and lists are built anew. Collective.
+    void updateGhosts()
     {
-        const Case& c = _case;
-        const double reach = std::max( c.velocity_radius, c.pressure_radius ) * c.l0 + c.neighbor_skin * c.l0;
-        double moved = maxDisplacement( ExecutionSpace(), _s.x, _x_halo, owned() );
+        double moved = maxDisplacement( ExecutionSpace(), _s.x, _x_halo, fluidRows() );
         MPI_Allreduce( MPI_IN_PLACE, &moved, 1, MPI_DOUBLE, MPI_MAX, _particles.decomposition().comm() );
-        if ( 2.0 * moved + c.pressure_radius * c.l0 >= reach )
+        ++_times.allreduces;
+        if ( !verletListValid( moved, _case.neighbor_skin * _case.l0 ) )
         {
-            ++_times.halo_rebuilds_mid_step;
             exchangeAll();
             return;
         }
@@ -594,7 +592,6 @@ class DistributedSolver : public SolverBase
             pullGhostsMoving();
         } );
         countHalo( particle_bytes );
-        ++_times.allreduces;
     }
 
     // x and u of the ghosts from the AoSoA (after a gather).
@@ -642,6 +639,14 @@ class DistributedSolver : public SolverBase
             pull();
         } );
         countHalo( particle_bytes );
+        ++_times.halo_builds;
+    }
+
+    // Both lists at the positions the halo was built at (by pull(), which keeps those positions).
+    void buildLists()
+    {
+        buildList( *_search_velocity, _list_velocity );
+        buildList( *_search_pressure, _list_pressure );
     }
 
     // The block faces moved to share the weight (fluid 1, walls and dummies parallel.wall_weight) by axis.
@@ -696,15 +701,20 @@ class DistributedSolver : public SolverBase
     // x, u, p, n^k, n^{k-1}, type, id.
     static constexpr double particle_bytes = 9 * sizeof( double ) + sizeof( int ) + sizeof( std::int64_t );
 
+    // Rows for the owned particles that need them: the fluid at the velocity radius, fluid and wall at the
+    // pressure radius (the owned particles are kept fluid, wall, dummy: sortByCell).
     void buildList( NeighborSearch<ExecutionSpace, memory>& search, NeighborList<memory>& list )
     {
-        timed( _times.neighbors, [&] { search.build( ExecutionSpace(), _s.x, local(), owned(), list ); } );
+        const int rows = &search == _search_velocity.get() ? fluidRows() : pressureRows();
+        timed( _times.neighbors, [&] { search.build( ExecutionSpace(), _s.x, local(), rows, list ); } );
     }
+    int fluidRows() const { return _particles.ownedOfType( Fluid ); }
+    int pressureRows() const { return _particles.ownedOfType( Wall ); }
 
     double globalMaxSpeed()
     {
         ++_times.allreduces;
-        double u = maxFluidSpeed( ExecutionSpace(), _s, owned() );
+        double u = maxFluidSpeed( ExecutionSpace(), _s, fluidRows() );
         MPI_Allreduce( MPI_IN_PLACE, &u, 1, MPI_DOUBLE, MPI_MAX, _particles.decomposition().comm() );
         return u;
     }
