@@ -32,21 +32,34 @@ HypreResult HyprePCG::solve( int, const int*, const int*, const double*, const d
     throw std::invalid_argument( hypreMissing() );
 }
 
+HypreResult HyprePCG::solve( int, int, int, const int*, const int*, const double*, const double*, double* ) const
+{
+    throw std::invalid_argument( hypreMissing() );
+}
+
 #else
 
 std::string hypreMissing() { return ""; }
 
 namespace
 {
-// MPI (which hypre needs) is started on first use, as a singleton rank, and ended at exit.
+// MPI (which hypre needs) is started on first use, as a singleton rank, and ended at exit
+// (A run on several ranks has started MPI itself: hypre is then initialized once.)
 void ensureMpi()
 {
+    static bool hypre_started = false;
     int started = 0;
     MPI_Initialized( &started );
     if ( started )
+    {
+        if ( !hypre_started )
+            HYPRE_Init();
+        hypre_started = true;
         return;
+    }
     MPI_Init( nullptr, nullptr );
     HYPRE_Init();
+    hypre_started = true;
     std::atexit( [] {
         int finalized = 0;
         MPI_Finalized( &finalized );
@@ -84,18 +97,25 @@ HyprePCG::HyprePCG( const double tolerance, const int max_iterations, const doub
 HypreResult HyprePCG::solve( const int n, const int* row_map, const int* columns, const double* values,
                              const double* b, double* x ) const
 {
+    return solve( static_cast<int>( MPI_Comm_c2f( MPI_COMM_SELF ) ), 0, n, row_map, columns, values, b, x );
+}
+
+HypreResult HyprePCG::solve( const int fortran_comm, const int first_row, const int n, const int* row_map,
+                             const int* columns, const double* values, const double* b, double* x ) const
+{
     static_assert( sizeof( HYPRE_BigInt ) == sizeof( int ) && sizeof( HYPRE_Int ) == sizeof( int ),
                    "kmps passes 32-bit indices to hypre" );
     HypreResult result;
     const auto start = std::chrono::steady_clock::now();
-    const MPI_Comm comm = MPI_COMM_SELF;
+    const MPI_Comm comm = MPI_Comm_f2c( static_cast<MPI_Fint>( fortran_comm ) );
     std::vector<int> rows( n ), sizes( n );
-    std::iota( rows.begin(), rows.end(), 0 );
+    std::iota( rows.begin(), rows.end(), first_row );
     for ( int i = 0; i < n; ++i )
         sizes[i] = row_map[i + 1] - row_map[i];
+    const int last_row = first_row + n - 1; // hypre's ranges are inclusive (an empty rank: last < first)
 
     HYPRE_IJMatrix A;
-    check( HYPRE_IJMatrixCreate( comm, 0, n - 1, 0, n - 1, &A ), "IJMatrixCreate" );
+    check( HYPRE_IJMatrixCreate( comm, first_row, last_row, first_row, last_row, &A ), "IJMatrixCreate" );
     HYPRE_IJMatrixSetObjectType( A, HYPRE_PARCSR );
     HYPRE_IJMatrixSetRowSizes( A, sizes.data() );
     HYPRE_IJMatrixInitialize( A );
@@ -108,7 +128,7 @@ HypreResult HyprePCG::solve( const int n, const int* row_map, const int* columns
     HYPRE_ParVector par_b, par_x;
     for ( auto [v, data, par] : { std::tuple{ &vb, b, &par_b }, std::tuple{ &vx, static_cast<const double*>( x ), &par_x } } )
     {
-        HYPRE_IJVectorCreate( comm, 0, n - 1, v );
+        HYPRE_IJVectorCreate( comm, first_row, last_row, v );
         HYPRE_IJVectorSetObjectType( *v, HYPRE_PARCSR );
         HYPRE_IJVectorInitialize( *v );
         HYPRE_IJVectorSetValues( *v, n, rows.data(), data );

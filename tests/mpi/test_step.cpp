@@ -170,3 +170,38 @@ TEST_F( Step, StateContinuesOnOtherRankCounts )
 }
 
 } // namespace
+
+namespace
+{
+
+// solver.method = "amg-pcg" on ranks: hypre's BoomerAMG-PCG across the same communicator solves the distributed
+// PPE to the same tolerance in far fewer iterations; 10 steps agree with the single-node scaled CG by id.
+TEST_F( Step, AmgPcgAcrossRanksAgreesWithTheScaledCG )
+{
+    if ( !hypreMissing().empty() )
+        GTEST_SKIP() << hypreMissing();
+    const Case scg = case2d();
+    const Case amg = loadCase( "dam_break_2d.toml", { "solver.method=\"amg-pcg\"" } );
+    const HostParticles initial = generateParticles( scg );
+    auto single = createSolver( enabledBackends().front(), scg, initial );
+    mpi::DistributedSolver<Exec> distributed( MPI_COMM_WORLD, amg, initial );
+    int scg_iterations = 0, amg_iterations = 0;
+    for ( int k = 0; k < 10; ++k )
+    {
+        scg_iterations += single->step().cg.iterations;
+        const StepInfo b = distributed.step();
+        EXPECT_TRUE( b.cg.converged ) << "step " << k + 1;
+        amg_iterations += b.cg.iterations;
+    }
+    const Difference d = compareById( single->snapshot(), distributed.gatherAll() );
+    if ( worldRank() == 0 )
+        std::printf( "[ %d ranks ] AMG-PCG %.1f it/step (setup %.2f ms/step on rank 0), scaled CG %.1f: after 10 "
+                     "steps |dx| %.2e m, |dp| %.2e Pa\n",
+                     worldSize(), amg_iterations / 10.0, 1e3 * distributed.phaseTimes().amg_setup / 10.0,
+                     scg_iterations / 10.0, d.x, d.p );
+    EXPECT_LT( amg_iterations, scg_iterations / 4 );
+    EXPECT_LT( d.x, 1e-8 );
+    EXPECT_LT( d.p, 1e-5 * d.p_scale );
+}
+
+} // namespace

@@ -17,10 +17,11 @@
 // carries all of it; the stages run on plain Views of the local particles (owned: fluid, wall, dummy; then the
 // ghosts), copied from and to it.
 // What it runs: the paper's schemes (weights, radii, sources, collisions, clamping, compressibility, the
-// corrected gradient) with the scaled CG. Particle shifting, deflation, SSOR-PCG and hypre are refused.
+// corrected gradient) with the scaled CG or hypre's AMG-PCG. Particle shifting, deflation and SSOR-PCG are refused.
 #include <kmps/Density.hpp>
 #include <kmps/Diagnostics.hpp>
 #include <kmps/Geometry.hpp>
+#include <kmps/HyprePCG.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/PressurePoisson.hpp>
@@ -55,7 +56,8 @@ struct PhaseTimes
     double migrate = 0.0;   // migration to the owners and re-binning
     double density = 0.0;   // n* and n^{k+1}
     double assembly = 0.0;  // rows, global numbering, source
-    double solve = 0.0;     // distributed scaled CG
+    double solve = 0.0;     // distributed scaled CG (or hypre's AMG-PCG, its setup included)
+    double amg_setup = 0.0; // of which hypre's matrix transfer and AMG setup
     double update = 0.0;    // prediction, collisions, gradient and correction
     long steps = 0;
     long cg_iterations = 0;
@@ -65,6 +67,8 @@ struct PhaseTimes
     double migrate_bytes = 0.0; // particles to new owners
     long messages = 0;          // point-to-point messages (halo gathers and migrations; not the allreduces)
     long rebalances = 0, faces_moved = 0; // balance checks, and those that moved a face
+    // Fluid per rank, largest over mean, at each balance check before the faces move: summed, and the worst.
+    double imbalance_sum = 0.0, imbalance_max = 0.0;
     long allreduces = 0;
 };
 
@@ -97,6 +101,8 @@ class DistributedSolver : public SolverBase
         , _cg( c.cg_tolerance, c.cg_max_iterations )
     {
         refuseUnsupported( c );
+        if ( c.pressure_solver == PressureSolver::AmgPcg )
+            _hypre = std::make_unique<HyprePCG>( c.cg_tolerance, c.cg_max_iterations, c.dim == 2 ? 0.25 : 0.5 );
         const Box domain = domainBox( c );
         // The single-node solver's radii, to the bit (its cell order is the order of its checkpoints).
         _search_velocity = std::make_unique<NeighborSearch<ExecutionSpace, memory>>(
@@ -211,7 +217,8 @@ class DistributedSolver : public SolverBase
                 } );
         } );
         SolveInfo info;
-        timed( _times.solve, [&] { info = _cg.solve( system, b, x ); } );
+        timed( _times.solve, [&] { info = _hypre ? solveByHypre( system, b, x ) : _cg.solve( system, b, x ); } );
+        _times.amg_setup += info.setup_seconds;
         // Each product brings the search direction's ghost columns (one before the loop), each iteration two
         // allreduces (three at the start).
         for ( int e = 0; e <= info.iterations; ++e )
@@ -489,16 +496,16 @@ class DistributedSolver : public SolverBase
     {
         auto refuse = [&]( const std::string& what ) {
             throw std::invalid_argument( what + " does not run on several ranks yet (the distributed step runs the "
-                                                "paper's schemes with the scaled CG)" );
+                                                "paper's schemes with the scaled CG or hypre's AMG-PCG)" );
         };
         if ( c.shifting > 0.0 )
             refuse( "method.shifting (particle shifting)" );
         if ( c.deflation > 0.0 )
             refuse( "solver.deflation" );
-        if ( c.pressure_solver != PressureSolver::ScaledCG )
-            refuse( "solver.method = \"" + std::string( c.pressure_solver == PressureSolver::SsorPcg ? "ssor-pcg"
-                                                                                                      : "amg-pcg" ) +
-                    "\"" );
+        if ( c.pressure_solver == PressureSolver::SsorPcg )
+            refuse( "solver.method = \"ssor-pcg\"" );
+        if ( c.pressure_solver == PressureSolver::AmgPcg && !hypreMissing().empty() )
+            throw std::invalid_argument( "solver.method = \"amg-pcg\": " + hypreMissing() );
     }
 
     // (Public because nvcc refuses device lambdas in private member functions.)
@@ -660,6 +667,15 @@ class DistributedSolver : public SolverBase
             weight[d].assign( map.cells[d], 0.0 );
         const auto x = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.x );
         const auto type = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _s.type );
+        {
+            double fluid[2] = { double( fluidRows() ), double( fluidRows() ) }, most = 0.0, total = 0.0;
+            MPI_Allreduce( &fluid[0], &most, 1, MPI_DOUBLE, MPI_MAX, _particles.decomposition().comm() );
+            MPI_Allreduce( &fluid[1], &total, 1, MPI_DOUBLE, MPI_SUM, _particles.decomposition().comm() );
+            _times.allreduces += 2;
+            const double imbalance = total > 0.0 ? most * ranks() / total : 1.0;
+            _times.imbalance_sum += imbalance;
+            _times.imbalance_max = std::max( _times.imbalance_max, imbalance );
+        }
         for ( int i = 0; i < owned(); ++i )
         {
             const double w = type( i ) == Fluid ? 1.0 : _case.rebalance_wall_weight;
@@ -700,6 +716,37 @@ class DistributedSolver : public SolverBase
 
     // x, u, p, n^k, n^{k-1}, type, id.
     static constexpr double particle_bytes = 9 * sizeof( double ) + sizeof( int ) + sizeof( std::int64_t );
+
+    // The PPE by hypre's BoomerAMG-preconditioned CG over the same communicator: this rank's rows with their
+    // columns as global row ids, on the host. Collective.
+    SolveInfo solveByHypre( const DistributedPressureSystem<ExecutionSpace, memory>& system, const double_view& b,
+                            const double_view& x )
+    {
+        const int rows = system.rows;
+        const auto row_map = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.graph.row_map );
+        const auto entries = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.graph.entries );
+        const auto values = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.A.values );
+        const auto global = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), system.global_column );
+        const auto bh = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), b );
+        const auto xh = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), x );
+        if ( system.global_rows > std::numeric_limits<int>::max() )
+            throw std::runtime_error( "solver.method = \"amg-pcg\": " + std::to_string( system.global_rows ) +
+                                      " pressure unknowns, more than kmps' 32-bit hypre indices hold" );
+        std::vector<int> columns( rows > 0 ? row_map( rows ) : 0 );
+        for ( std::size_t k = 0; k < columns.size(); ++k )
+            columns[k] = static_cast<int>( global( entries( k ) ) );
+        const HypreResult r =
+            _hypre->solve( static_cast<int>( MPI_Comm_c2f( system.comm ) ), static_cast<int>( system.offset ), rows,
+                           row_map.data(), columns.data(), values.data(), bh.data(), xh.data() );
+        Kokkos::deep_copy( x, xh );
+        SolveInfo info;
+        info.iterations = r.iterations;
+        info.residual = r.residual;
+        info.converged = r.converged;
+        info.setup_seconds = r.setup_seconds;
+        info.iteration_seconds = r.solve_seconds;
+        return info;
+    }
 
     // Rows for the owned particles that need them: the fluid at the velocity radius, fluid and wall at the
     // pressure radius (the owned particles are kept fluid, wall, dummy: sortByCell).
@@ -882,6 +929,7 @@ class DistributedSolver : public SolverBase
     double_view _n_star, _n_next;
     ColumnHalo<ExecutionSpace, memory, double> _scalar_halo;
     DistributedCG<ExecutionSpace, memory> _cg;
+    std::unique_ptr<HyprePCG> _hypre; // solver.method = "amg-pcg"
     PhaseTimes _times;
     int _total = 0;
     std::vector<std::int64_t> _probe_ids;

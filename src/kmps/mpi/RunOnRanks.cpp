@@ -78,6 +78,13 @@ int runCaseOnRanks( const Case& c, RunOptions options, const Checkpoint* from )
                      "ghosts\n",
                      sum[11] > 0.0 ? most[11] * size / sum[11] : 0.0, most[12], sum[12] / size, most[13],
                      sum[13] / size );
+        if ( t.amg_setup > 0.0 )
+            std::printf( "kmps:   of the solve, hypre's matrix transfer and AMG setup %.3f ms per step (rank 0)\n",
+                         1e3 * t.amg_setup / steps );
+        if ( t.rebalances > 0 )
+            std::printf( "kmps:   fluid per rank max/mean at the %ld balance checks (before the faces move): mean "
+                         "%.2f, worst %.2f; %ld moved the faces\n",
+                         t.rebalances, t.imbalance_sum / t.rebalances, t.imbalance_max, t.faces_moved );
     };
     // Every rank has passed its checks before the root clears an earlier run (--overwrite).
     MPI_Barrier( MPI_COMM_WORLD );
