@@ -56,6 +56,62 @@ class PressureSolve : public ::testing::Test
 };
 TYPED_TEST_SUITE( PressureSolve, test::Backends, test::BackendName );
 
+// A fluid particle that went through the floor into the dummy layers has only dummies within re: its row would
+// be zero (the matrix singular, the scaled CG broken down at its first iteration, as the 3D dam break did at
+// t = 0.45 s). Its pressure is zero instead, as at the free surface, and the rest of the system solves.
+TYPED_TEST( PressureSolve, AFluidParticleAmongDummiesHasZeroPressure )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    Case c;
+    c.dim = 2;
+    c.l0 = 0.01;
+    c.density = 1000.0;
+    c.tank_size = Vec3{ 0.2, 0.2, 0.0 };
+    c.domain_top = 0.1;
+    Box water;
+    water.hi = Vec3{ 0.2, 0.1, 0.0 };
+    c.water = { water };
+    auto h = generateParticles( c );
+    // The lowest dummy near the middle of the floor; the first fluid particle goes half a spacing beside and
+    // above it, more than re = 2 l0 below the wall layer.
+    double lowest = 1e9;
+    for ( int i = 0; i < h.size(); ++i )
+        lowest = std::min( lowest, h.x[3 * i + 1] );
+    int fluid = -1;
+    for ( int i = 0; i < h.size() && fluid < 0; ++i )
+        if ( h.type[i] == Fluid )
+            fluid = i;
+    h.x[3 * fluid] = 0.1 + 0.5 * c.l0;
+    h.x[3 * fluid + 1] = lowest + 0.5 * c.l0;
+    auto s = toDevice<mem>( h );
+    NeighborSearch<exec, mem> search( domainBox( c ), 2, 2.0 * c.l0 );
+    NeighborList<mem> list;
+    search.build( exec(), s.x, s.n, list );
+    const Operator op = makeOperator( WeightKind::Logarithmic, 2, c.l0, 2.0 );
+    Kokkos::View<double*, mem> n_star( "n_star", s.n );
+    numberDensity( exec(), op, s.x, list, n_star, s.n );
+    const PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.97, 1000.0, 0.0 };
+    PressureAssembly<exec, mem> ppe;
+    const auto& system = ppe.assemble( exec(), op, par, 1.0e-3, s.x, s.type, list, n_star, n_star, n_star, s.n );
+    const auto row_of = test::toHostView( system.row_of );
+    const int r = row_of( fluid );
+    ASSERT_GE( r, 0 ) << "the particle among dummies has n* >= beta_s n0: an unknown";
+    const auto row_map = test::toHostView( system.A.graph.row_map );
+    const auto values = test::toHostView( system.A.values );
+    const auto b = test::toHostView( system.b );
+    EXPECT_EQ( row_map( r + 1 ) - row_map( r ), 1 ) << "no pressure-carrying neighbor: the diagonal alone";
+    EXPECT_GT( values( row_map( r ) ), 0.0 );
+    EXPECT_EQ( b( r ), 0.0 );
+    Kokkos::View<double*, mem> x( "x", system.unknowns );
+    ScaledCG<exec, mem> cg( 1.0e-10, 5000 );
+    const SolveInfo info = cg.solve( system.A, system.b, x );
+    EXPECT_TRUE( info.converged ) << "residual " << info.residual << " after " << info.iterations;
+    EXPECT_GT( info.iterations, 5 );
+    const auto xh = test::toHostView( x );
+    EXPECT_EQ( xh( r ), 0.0 );
+}
+
 // A still-water tank with jittered fluid: surface particles, walls and dummies all occur.
 TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
 {

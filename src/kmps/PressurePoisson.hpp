@@ -50,6 +50,21 @@ KOKKOS_INLINE_FUNCTION void pressureRowTerm( const int type_j, const int column,
         emit( column, -w );
 }
 
+// A row whose particle has no pressure-carrying neighbor within re (a fluid particle that went through a wall
+// into the dummy layers, where only dummies surround it) has no Laplacian: its row would be zero and the matrix
+// singular. It becomes p_i = 0, as at the free surface: the diagonal `coef n0` (any positive value) and a zero
+// source. (Without the rule the scaled CG breaks down at its first iteration: the 3D dam break did so at t =
+// 0.45 s.) Returns whether the row is such a row.
+KOKKOS_INLINE_FUNCTION
+bool isolatedRow( const double diag, const double coef, const double n0, double& diagonal, double& source )
+{
+    if ( diag > 0.0 )
+        return false;
+    diagonal = coef * n0;
+    source = 0.0;
+    return true;
+}
+
 struct PressureParameters
 {
     SourceKind source;
@@ -172,12 +187,15 @@ class PressureAssembly
                                                  if ( r2 < re2 )
                                                      term( j, w_ij );
                                              } );
+                double diagonal = diag + diag_shift;
+                double rhs = source == SourceKind::Standard
+                                 ? standardSource( n_star( i ), n0, dt )
+                                 : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
+                isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
-                scratch_values( diag_slot ) = diag + diag_shift;
+                scratch_values( diag_slot ) = diagonal;
                 length( r ) = e - diag_slot;
-                b( r ) = source == SourceKind::Standard
-                             ? standardSource( n_star( i ), n0, dt )
-                             : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
+                b( r ) = rhs;
             } );
         int nnz = 0;
         Kokkos::parallel_scan(

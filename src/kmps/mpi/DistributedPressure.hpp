@@ -88,6 +88,7 @@ struct DistributedPressureSystem
     Kokkos::View<int*, MemorySpace> particle_of_row;       // row -> owned particle
     Kokkos::View<int*, MemorySpace> particle_of_ghost;     // ghost column -> local particle (a ghost)
     Kokkos::View<std::int64_t*, MemorySpace> global_column; // local column -> global row id
+    Kokkos::View<int*, MemorySpace> isolated;              // per row: 1 where isolatedRow (p = 0: zero source)
     ColumnHalo<ExecutionSpace, MemorySpace, double> halo;
     int rows = 0, ghost_columns = 0;
     std::int64_t offset = 0, global_rows = 0; // this rank's first global row; the rows of all ranks
@@ -224,6 +225,8 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
     const double re = op.re;
     const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
     const double diag_shift = par.compressibility / ( dt * dt );
+    s.isolated = Kokkos::View<int*, MemorySpace>( "kmps::mpi::ppe::isolated", rows );
+    const auto isolated = s.isolated;
     Kokkos::parallel_for(
         "kmps::mpi::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( 0, rows ), KOKKOS_LAMBDA( const int r ) {
             const int i = particle_of_row( r );
@@ -241,8 +244,10 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
                                                               ++e;
                                                           } );
                                      } );
+            double diagonal = diag + diag_shift, unused = 0.0;
+            isolated( r ) = isolatedRow( diag, coef, op.n0, diagonal, unused );
             entries( diag_slot ) = r;
-            values( diag_slot ) = diag + diag_shift;
+            values( diag_slot ) = diagonal;
         } );
     s.A = typename system_type::matrix( "kmps::mpi::ppe::matrix", rows, rows + ghost_columns, nnz, values, row_map,
                                         entries );

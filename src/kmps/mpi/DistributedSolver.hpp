@@ -203,6 +203,7 @@ class DistributedSolver : public SolverBase
             b = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::mpi::ppe::b" ), system.rows );
             x = system.columnVector( "kmps::mpi::ppe::x" );
             const auto particle_of = system.particle_of_row;
+            const auto isolated = system.isolated;
             const auto n_star = _n_star, n_k = _s.density, n_prev = _s.density_prev, p = _s.p;
             const double n0 = _op_pressure.n0, beta = c.beta, gamma = c.gamma;
             const SourceKind source = c.source;
@@ -210,7 +211,8 @@ class DistributedSolver : public SolverBase
                 "kmps::mpi::ppe::source", Kokkos::RangePolicy<ExecutionSpace>( 0, system.rows ),
                 KOKKOS_LAMBDA( const int r ) {
                     const int i = particle_of( r );
-                    b( r ) = source == SourceKind::Standard
+                    b( r ) = isolated( r ) ? 0.0
+                             : source == SourceKind::Standard
                                  ? standardSource( n_star( i ), n0, dt )
                                  : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
                     x( r ) = p( i );
