@@ -57,6 +57,20 @@ struct HostParticles
     std::vector<int> type;
     std::vector<std::int64_t> id;
     int size() const { return static_cast<int>( type.size() ); }
+
+    // Appends particle i of `from` (its velocity, pressure and density zero where `from` has none).
+    void append( const HostParticles& from, const int i )
+    {
+        for ( int a = 0; a < 3; ++a )
+        {
+            x.push_back( from.x[3 * i + a] );
+            u.push_back( from.u.empty() ? 0.0 : from.u[3 * i + a] );
+        }
+        p.push_back( from.p.empty() ? 0.0 : from.p[i] );
+        density.push_back( from.density.empty() ? 0.0 : from.density[i] );
+        type.push_back( from.type[i] );
+        id.push_back( from.id[i] );
+    }
 };
 
 template <class MemorySpace>

@@ -106,17 +106,7 @@ class DistributedParticles
         HostParticles h;
         h.dim = all.dim;
         for ( const int i : mine )
-        {
-            for ( int k = 0; k < 3; ++k )
-            {
-                h.x.push_back( all.x[3 * i + k] );
-                h.u.push_back( all.u.empty() ? 0.0 : all.u[3 * i + k] );
-            }
-            h.p.push_back( all.p.empty() ? 0.0 : all.p[i] );
-            h.density.push_back( all.density.empty() ? 0.0 : all.density[i] );
-            h.type.push_back( all.type[i] );
-            h.id.push_back( all.id[i] );
-        }
+            h.append( all, i );
         setOwned( h );
     }
 

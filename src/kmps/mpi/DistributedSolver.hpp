@@ -360,17 +360,7 @@ class DistributedSolver : public SolverBase
         HostParticles sorted;
         sorted.dim = all.dim;
         for ( const int i : order )
-        {
-            for ( int a = 0; a < 3; ++a )
-            {
-                sorted.x.push_back( all.x[3 * i + a] );
-                sorted.u.push_back( all.u[3 * i + a] );
-            }
-            sorted.p.push_back( all.p[i] );
-            sorted.density.push_back( all.density[i] );
-            sorted.type.push_back( all.type[i] );
-            sorted.id.push_back( all.id[i] );
-        }
+            sorted.append( all, i );
         return sorted;
     }
 
@@ -852,12 +842,7 @@ class DistributedSolver : public SolverBase
                 gone.push_back( mine.id[i] );
                 continue;
             }
-            kept.x.insert( kept.x.end(), mine.x.begin() + 3 * i, mine.x.begin() + 3 * i + 3 );
-            kept.u.insert( kept.u.end(), mine.u.begin() + 3 * i, mine.u.begin() + 3 * i + 3 );
-            kept.p.push_back( mine.p[i] );
-            kept.density.push_back( mine.density[i] );
-            kept.type.push_back( mine.type[i] );
-            kept.id.push_back( mine.id[i] );
+            kept.append( mine, i );
         }
         // n^{k-1} is not in HostParticles: kept by id.
         const auto& aosoa = _particles.aosoa();
