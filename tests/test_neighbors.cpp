@@ -138,6 +138,56 @@ TYPED_TEST( Neighbors, FixedTailRebuildsOnlyTheFirstBlock )
     }
 }
 
+// Fixed blocks that lie along one side only (a wall and its dummies): rows far from them skip those blocks, rows
+// near them do not, and the list is entry for entry the one of a search that visits every block, also after a
+// build of the first block alone (the reordering's) and a rebuild.
+TYPED_TEST( Neighbors, FixedBlocksFarFromARowAreSkippedWithoutLosingPairs )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 5 );
+    std::uniform_real_distribution<double> u( 0.0, 1.0 );
+    const int n = 4000, radius_cells = 4;
+    const double radius = 0.04;
+    Box box;
+    box.hi[0] = box.hi[1] = 0.5;
+    HostParticles h;
+    for ( int i = 0; i < n; ++i )
+    {
+        // The first half anywhere; the wall (a quarter) in x < 0.03, its dummies (a quarter) in x < 0.015.
+        const double width = i < n / 2 ? 0.5 : ( i < 3 * n / 4 ? 0.03 : 0.015 );
+        h.x.insert( h.x.end(), { width * u( rng ), 0.5 * u( rng ), 0.0 } );
+        h.type.push_back( Fluid );
+        h.id.push_back( i );
+    }
+    const std::vector<int> blocks{ n / 2, 3 * n / 4, n };
+    NeighborSearch<exec, mem> search( box, 2, radius, radius / radius_cells );
+    search.setBlocks( blocks, true );
+    NeighborSearch<exec, mem> every( box, 2, radius, radius / radius_cells );
+    every.setBlocks( blocks );
+    NeighborList<mem> list, expected;
+    auto compare = [&]( const HostParticles& at, const char* when ) {
+        const auto d = toDevice<mem>( at );
+        search.build( exec(), d.x, n, list );
+        every.build( exec(), d.x, n, expected );
+        EXPECT_GT( expectBruteForce( at, list, radius, when ), 10L * n );
+        const auto a = test::toHostView( list.offsets ), b = test::toHostView( expected.offsets );
+        const auto na = test::toHostView( list.neighbors ), nb = test::toHostView( expected.neighbors );
+        for ( int i = 0; i < n; ++i )
+        {
+            ASSERT_EQ( a( i + 1 ), b( i + 1 ) ) << when;
+            for ( int k = a( i ); k < a( i + 1 ); ++k )
+                ASSERT_EQ( na( k ), nb( k ) ) << when << ", row " << i;
+        }
+    };
+    compare( h, "first build" );
+    for ( int i = 0; i < n / 2; ++i )
+        for ( int d = 0; d < 2; ++d )
+            h.x[3 * i + d] = 0.5 * u( rng );
+    search.buildCells( exec(), toDevice<mem>( h ).x, n / 2 ); // the first block alone
+    compare( h, "after the first block moved" );
+}
+
 TYPED_TEST( Neighbors, CellListHoldsEveryParticleOnceInIndexOrder )
 {
     using exec = TypeParam;

@@ -37,6 +37,7 @@ usage:
                      [--steps N]
   kmps run --restart RUN_DIR [--output-dir NEW_DIR] [--steps N] [--set KEY=VALUE ...] [--backend ...]
   kmps bench CASE.toml [--steps N] [--warmup M] [--repeat R] [--json FILE] [--set KEY=VALUE ...] [--backend ...]
+  kmps bench --restart RUN_DIR|CHECKPOINT.h5 [the same options]
   kmps compare RUN_A RUN_B [--tolerance TOL]
   kmps render RUN_DIR [--frame K | --time T | --all] [--size WxH] [--out DIR] [--movie] [--export-only]
                       [--remesh]
@@ -62,6 +63,9 @@ bench     runs a case with no output files, every stage fenced and timed, and pr
           iterations, particle-steps/s, wall seconds per simulated second, the CG's bandwidth next to a STREAM
           triad measured in the same run, and memory. Each repeat starts from t = 0; figures are medians.
             --steps N (20)  --warmup M (5)  --repeat R (3)  --json FILE (the figures as JSON)
+            --restart RUN_DIR|FILE  each repeat starts from that checkpoint (a run directory's latest, or one
+                               file of RUN_DIR/checkpoints/) instead of t = 0: the part of a run that costs;
+                               --set may change the method (e.g. the solver) but not the particles
 render    draws PNGs of a run's frames into DIR (default RUN_DIR/render), the last frame unless one of
           --frame K (0, 1, ...), --time T (the nearest frame, in s) or --all; --size WxH (1280x720).
           3D: the free surface rendered by POV-Ray (Debian package povray) in DIR/scene.pov, an editable scene
@@ -279,9 +283,9 @@ int main( int argc, char* argv[] )
             (void)flag;
             return &args[++i];
         };
-        const bool run_flag = !bench && ( a == "--output-dir" || a == "--restart" );
+        const bool run_flag = !bench && a == "--output-dir";
         const bool bench_flag = bench && ( a == "--warmup" || a == "--repeat" || a == "--json" );
-        if ( run_flag || bench_flag || a == "--set" || a == "--backend" || a == "--steps" )
+        if ( run_flag || bench_flag || a == "--restart" || a == "--set" || a == "--backend" || a == "--steps" )
         {
             const std::string* v = value( a.c_str() );
             if ( !v )
@@ -318,16 +322,20 @@ int main( int argc, char* argv[] )
     {
         if ( !options.case_path.empty() )
             return fail( "--restart takes the case from the checkpoint; drop '" + options.case_path + "'" );
+        // A bench from a checkpoint may change the method (a solver option timed from the same state); the
+        // particle set must stay the checkpoint's (restore says so otherwise).
         for ( const auto& o : overrides )
         {
             const std::string key = o.substr( 0, o.find( '=' ) );
-            if ( !kmps::restartMayChange( key ) )
+            if ( !bench && !kmps::restartMayChange( key ) )
                 return fail( "--set " + key + ": a restart cannot change it (it would not continue the same run); "
                              "it may change time.end, time.max_steps and the output.* keys of what is written" );
         }
-        if ( !std::filesystem::is_directory( options.restart_dir ) )
-            return fail( "--restart: '" + options.restart_dir + "' is not a directory" );
-        const std::string path = kmps::latestCheckpoint( options.restart_dir );
+        const bool file = bench && std::filesystem::is_regular_file( options.restart_dir );
+        if ( !file && !std::filesystem::is_directory( options.restart_dir ) )
+            return fail( "--restart: '" + options.restart_dir + "' is not a " +
+                         ( bench ? "checkpoint file or a run directory" : "directory" ) );
+        const std::string path = file ? options.restart_dir : kmps::latestCheckpoint( options.restart_dir );
         if ( path.empty() )
             return fail( "--restart: no readable checkpoint in '" + options.restart_dir +
                          "' (every run writes checkpoint.h5 when it ends, and checkpoints/ every "
@@ -341,7 +349,7 @@ int main( int argc, char* argv[] )
             return fail( e.what() );
         }
         options.case_path = path;
-        if ( options.output_dir.empty() )
+        if ( options.output_dir.empty() && !bench )
             options.output_dir = options.restart_dir;
     }
     if ( options.case_path.empty() )
@@ -357,7 +365,7 @@ int main( int argc, char* argv[] )
     {
         return fail( e.what() );
     }
-    if ( from && !( from->state.time < c.end_time * ( 1.0 - 1.0e-12 ) ) && steps == 0 )
+    if ( from && !bench && !( from->state.time < c.end_time * ( 1.0 - 1.0e-12 ) ) && steps == 0 )
         return fail( "--restart: the checkpoint is at t = " + std::to_string( from->state.time ) +
                      " s, the end time; give a later one with --set time.end='\"T s\"'" );
     if ( !bench_options.json.empty() )
@@ -428,7 +436,7 @@ int main( int argc, char* argv[] )
         if ( bench )
         {
             bench_options.backend = options.backend;
-            code = kmps::benchCase( c, bench_options );
+            code = kmps::benchCase( c, bench_options, from ? &from->state : nullptr );
         }
 #if defined( KMPS_HAVE_MPI )
         else if ( ranks > 1 )

@@ -54,6 +54,7 @@ class NeighborSearch
   public:
     using int_view = Kokkos::View<int*, MemorySpace>;
     using position_view = Kokkos::View<double* [3], MemorySpace>;
+    using double_view = Kokkos::View<double*, MemorySpace>;
 
     // Cells of side h = radius / m, m = cells_per_radius() from 1 to max_cells_per_radius. A row visits the cells
     // that can hold a point within the radius of some point of its own cell: in 3D 9.6 radius^3 of candidates at
@@ -120,7 +121,8 @@ class NeighborSearch
     std::size_t bytes() const
     {
         return sizeof( int ) * ( _cell_offsets.span() + _cell_cursor.span() + _cell_of.span() + _cell_particles.span() +
-                                 _row_count.span() + _row_slots.span() );
+                                 _row_count.span() + _row_slots.span() ) +
+               sizeof( double ) * _cell_x.span();
     }
     int numCells() const { return _nblocks * _ncell[0] * _ncell[1] * _ncell[2]; }
 
@@ -159,15 +161,19 @@ class NeighborSearch
             _cell_of = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::cell_of" ), n );
             _cell_particles =
                 int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::cell_particles" ), n );
+            _cell_x = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::cell_x" ), 3 * n );
+            _tail_built_for = -1;
         }
         const int block_cells = _ncell[0] * _ncell[1] * _ncell[2];
         const int end0 = _block_end[0], end1 = _block_end[1];
         // Only the first block when the others are fixed and in place: it holds particles [0, end0) in offsets
-        // [0, end0) of its cells, and the other blocks' offsets start after it, unchanged.
-        const bool first_only = _fixed_tail && _tail_built_for == n;
+        // [0, end0) of its cells, and the other blocks' offsets start after it, unchanged. That is also a build
+        // for the first block's particles alone (the reordering's), which leaves the others' cells as they were.
+        const bool first_only = _fixed_tail && _tail_built_for >= 0 && ( n == _tail_built_for || n == end0 );
         const int ncells = first_only ? block_cells : numCells();
         const int count_n = first_only ? end0 : n;
-        _tail_built_for = _fixed_tail ? n : -1;
+        if ( !first_only )
+            _tail_built_for = _fixed_tail ? n : -1;
         auto cell_of = _cell_of;
         auto cursor = _cell_cursor;
         auto offsets = _cell_offsets;
@@ -207,60 +213,130 @@ class NeighborSearch
         Kokkos::parallel_for(
             "kmps::neighbors::cell_sort", Kokkos::RangePolicy<ExecutionSpace>( space, 0, ncells ),
             KOKKOS_LAMBDA( const int c ) { insertionSort( particles, offsets( c ), offsets( c + 1 ) ); } );
+        // The positions in cell order: a row then reads its candidates' positions as consecutive memory, one
+        // range per row of cells, instead of gathering them through the particle indices.
+        auto cell_x = _cell_x;
+        const int stride = static_cast<int>( _cell_x.extent( 0 ) / 3 );
+        Kokkos::parallel_for(
+            "kmps::neighbors::cell_positions", Kokkos::RangePolicy<ExecutionSpace>( space, 0, count_n ),
+            KOKKOS_LAMBDA( const int k ) {
+                const int j = particles( k );
+                for ( int a = 0; a < 3; ++a )
+                    cell_x( a * stride + k ) = x( j, a );
+            } );
+        if ( !_fixed_tail )
+            _near_valid = false;
+        else if ( !first_only )
+            findNearFixed( space, x );
     }
 
     // The cell list as a kernel sees it.
     struct CellGrid
     {
         int_view cell_of, cell_offsets, particles;
-        position_view x;
+        position_view x;      // by particle
+        double_view cell_x;   // the same positions in cell order, by axis: x(particles(s), a) = cell_x(a * stride + s)
+        int stride;
+        int_view near; // near(b * block_cells + c): block b (> 0, fixed) has a particle in the stencil of cell c
+        bool skip_far; // near is valid
         int ncell[3];
         int nblocks;
         double r2max;
         int m;
         int reach[stencil_width * stencil_width];
 
-        // Calls f(j) for each j != i with |r_j - r_i| < radius, in the order of forEachCandidate.
+        // Visits the cells of block `block` in the stencil around cell c of a block (0 <= c < the cells of a block),
+        // in increasing cell index, and calls range(first, last) for each non-empty row of cells: the candidates
+        // are particles(first .. last-1), at cell_x(first .. last-1).
         template <class F>
-        KOKKOS_INLINE_FUNCTION void forEachNeighbor( const int i, F&& f ) const
-        {
-            forEachCandidate( i, [&]( const int j, const bool within ) {
-                if ( within )
-                    f( j );
-            } );
-        }
-
-        // Visits, block by block, the cells of the stencil around particle i's in increasing cell index and calls
-        // f(j, within) for each particle j there, within = (j != i and |r_j - r_i| < radius): a caller can then
-        // act without a branch on a test that goes either way about half the time.
-        template <class F>
-        KOKKOS_INLINE_FUNCTION void forEachCandidate( const int i, F&& f ) const
+        KOKKOS_INLINE_FUNCTION void forEachRangeInBlock( const int c, const int block, F&& range ) const
         {
             const int n0 = ncell[0], n1 = ncell[1], n2 = ncell[2];
             const int block_cells = n0 * n1 * n2;
-            const int c = cell_of( i ) % block_cells;
             const int cx = c % n0, cy = ( c / n0 ) % n1, cz = c / ( n0 * n1 );
-            const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
+            for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
+                for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
+                {
+                    const int mx = reach[( ky - cy + m ) + stencil_width * ( kz - cz + m )];
+                    if ( mx < 0 )
+                        continue;
+                    // Cells cx-mx..cx+mx of one row are contiguous: one range of the cell list.
+                    const int row = n0 * ( ky + n1 * kz ) + block * block_cells;
+                    const int first = cell_offsets( row + ( cx > mx ? cx - mx : 0 ) );
+                    const int last = cell_offsets( row + ( cx + mx < n0 ? cx + mx : n0 - 1 ) + 1 );
+                    if ( first < last )
+                        range( first, last );
+                }
+        }
+
+        // The rows of cells around particle i's, block after block. A block of particles that never move (walls,
+        // dummies) is skipped where none of its particles is in the stencil (`near`, found once): the same
+        // candidates in the same order, without the empty rows that make up most of an interior particle's.
+        template <class F>
+        KOKKOS_INLINE_FUNCTION void forEachRange( const int i, F&& range ) const
+        {
+            const int block_cells = ncell[0] * ncell[1] * ncell[2];
+            const int c = cell_of( i ) % block_cells;
             for ( int block = 0; block < nblocks; ++block )
-                for ( int kz = cz > m ? cz - m : 0; kz <= ( cz + m < n2 ? cz + m : n2 - 1 ); ++kz )
-                    for ( int ky = cy > m ? cy - m : 0; ky <= ( cy + m < n1 ? cy + m : n1 - 1 ); ++ky )
+                if ( block == 0 || !skip_far || near( block * block_cells + c ) )
+                    forEachRangeInBlock( c, block, range );
+        }
+
+        // The number of j != i with |r_j - r_i| < radius.
+        KOKKOS_INLINE_FUNCTION int countNeighbors( const int i ) const
+        {
+            const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
+            const double r2 = r2max;
+            int count = 0;
+            forEachRange( i, [&]( const int first, const int last ) {
+                const double* const px = cell_x.data();
+                const double* const py = px + stride;
+                const double* const pz = py + stride;
+                int c = 0;
+                for ( int s = first; s < last; ++s )
+                {
+                    const double dx = px[s] - xi, dy = py[s] - yi, dz = pz[s] - zi;
+                    c += ( particles( s ) != i ) & ( dx * dx + dy * dy + dz * dz < r2 );
+                }
+                count += c;
+            } );
+            return count;
+        }
+
+        // Writes the neighbors of i, in the order the ranges and cells come, into row[0 .. capacity-1] and returns
+        // their number (also when it exceeds the capacity: the row is then incomplete). Branch-free: every
+        // candidate is written at the next free slot (the last one once the row is full), and the slot advances
+        // only for a neighbor. The counter is a local of the range loop, so that it stays in a register.
+        KOKKOS_INLINE_FUNCTION int fillRow( const int i, int* const row, const int capacity ) const
+        {
+            const double xi = x( i, 0 ), yi = x( i, 1 ), zi = x( i, 2 );
+            const double r2 = r2max;
+            const int* const cell_particles = particles.data();
+            const double* const px = cell_x.data();
+            const double* const py = px + stride;
+            const double* const pz = py + stride;
+            int count = 0;
+            forEachRange( i, [&]( const int first, const int last ) {
+                int c = count;
+                if ( c + ( last - first ) <= capacity ) // the whole range fits: no clamp per candidate
+                    for ( int s = first; s < last; ++s )
                     {
-                        const int mx = reach[( ky - cy + m ) + stencil_width * ( kz - cz + m )];
-                        if ( mx < 0 )
-                            continue;
-                        // Cells cx-mx..cx+mx of one row are contiguous: one range of the cell list.
-                        const int row = n0 * ( ky + n1 * kz ) + block * block_cells;
-                        const int first = cell_offsets( row + ( cx > mx ? cx - mx : 0 ) );
-                        const int last = cell_offsets( row + ( cx + mx < n0 ? cx + mx : n0 - 1 ) + 1 );
-                        for ( int s = first; s < last; ++s )
-                        {
-                            const int j = particles( s );
-                            const double dx = x( j, 0 ) - xi;
-                            const double dy = x( j, 1 ) - yi;
-                            const double dz = x( j, 2 ) - zi;
-                            f( j, j != i && dx * dx + dy * dy + dz * dz < r2max );
-                        }
+                        const int j = cell_particles[s];
+                        const double dx = px[s] - xi, dy = py[s] - yi, dz = pz[s] - zi;
+                        row[c] = j;
+                        c += ( j != i ) & ( dx * dx + dy * dy + dz * dz < r2 );
                     }
+                else
+                    for ( int s = first; s < last; ++s )
+                    {
+                        const int j = cell_particles[s];
+                        const double dx = px[s] - xi, dy = py[s] - yi, dz = pz[s] - zi;
+                        row[c < capacity ? c : capacity - 1] = j;
+                        c += ( j != i ) & ( dx * dx + dy * dy + dz * dz < r2 );
+                    }
+                count = c;
+            } );
+            return count;
         }
     };
 
@@ -288,10 +364,7 @@ class NeighborSearch
             _row_count = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::row_count" ), n );
         list.radius = _radius;
         list.rows = n;
-        CellGrid grid{ _cell_of, _cell_offsets, _cell_particles, x, { _ncell[0], _ncell[1], _ncell[2] },
-                       _nblocks, _radius * _radius, _m, {} };
-        for ( int k = 0; k < stencil_width * stencil_width; ++k )
-            grid.reach[k] = _reach[k];
+        const CellGrid grid = cellGrid( x );
         auto count = _row_count;
         if ( n == 0 ) // no rows (a rank that holds no fluid): an empty list
         {
@@ -305,8 +378,7 @@ class NeighborSearch
             Kokkos::parallel_reduce(
                 "kmps::neighbors::count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
                 KOKKOS_LAMBDA( const int i, int& m ) {
-                    int c = 0;
-                    grid.forEachNeighbor( i, [&]( int ) { ++c; } );
+                    const int c = grid.countNeighbors( i );
                     if ( c > m )
                         m = c;
                 },
@@ -324,17 +396,10 @@ class NeighborSearch
             Kokkos::parallel_reduce(
                 "kmps::neighbors::fill", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
                 KOKKOS_LAMBDA( const int i, int& m ) {
-                    // Every candidate is written, at the next free slot (the last one once the row is full: the
-                    // pass is then repeated with more room), and the slot advances only for a neighbor.
-                    const std::size_t first = i * capacity;
-                    std::size_t c = 0;
-                    grid.forEachCandidate( i, [&]( const int j, const bool within ) {
-                        slots( first + ( c < capacity ? c : capacity - 1 ) ) = j;
-                        c += within;
-                    } );
-                    count( i ) = static_cast<int>( c );
-                    if ( static_cast<int>( c ) > m )
-                        m = static_cast<int>( c );
+                    const int c = grid.fillRow( i, &slots( i * capacity ), static_cast<int>( capacity ) );
+                    count( i ) = c;
+                    if ( c > m )
+                        m = c;
                 },
                 Kokkos::Max<int>( most ) );
             // A full row may have had its last slot overwritten by a later candidate: full is too small.
@@ -362,10 +427,46 @@ class NeighborSearch
         const std::size_t capacity = _row_capacity;
         Kokkos::parallel_for(
             "kmps::neighbors::pack", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
-                const int first = offsets( i );
-                for ( int k = 0; k < count( i ); ++k )
-                    neighbors( first + k ) = slots( i * capacity + k );
+                // Locals and raw pointers: the stores cannot then alias the loop's bound, and the copy vectorizes.
+                const int length = count( i );
+                int* const to = &neighbors( offsets( i ) );
+                const int* const from = &slots( i * capacity );
+                for ( int k = 0; k < length; ++k )
+                    to[k] = from[k];
             } );
+    }
+
+    // The cell list built last, as a kernel sees it (x: the positions it was built from).
+    CellGrid cellGrid( const position_view& x ) const
+    {
+        CellGrid grid{ _cell_of, _cell_offsets, _cell_particles, x, _cell_x, static_cast<int>( _cell_x.extent( 0 ) / 3 ),
+                       _near, _near_valid, { _ncell[0], _ncell[1], _ncell[2] }, _nblocks, _radius * _radius, _m, {} };
+        for ( int k = 0; k < stencil_width * stencil_width; ++k )
+            grid.reach[k] = _reach[k];
+        return grid;
+    }
+
+    // Which cells have a particle of the fixed blocks in their stencil, after a build of every block.
+    void findNearFixed( const ExecutionSpace& space, const position_view& x )
+    {
+        _near_valid = false;
+        const int block_cells = _ncell[0] * _ncell[1] * _ncell[2];
+        if ( static_cast<int>( _near.extent( 0 ) ) < numCells() )
+            _near = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::near" ), numCells() );
+        const CellGrid grid = cellGrid( x );
+        const auto near = _near;
+        const int nblocks = _nblocks;
+        Kokkos::parallel_for(
+            "kmps::neighbors::near_fixed", Kokkos::RangePolicy<ExecutionSpace>( space, 0, block_cells ),
+            KOKKOS_LAMBDA( const int c ) {
+                for ( int b = 1; b < nblocks; ++b )
+                {
+                    int any = 0;
+                    grid.forEachRangeInBlock( c, b, [&]( int, int ) { any = 1; } );
+                    near( b * block_cells + c ) = any;
+                }
+            } );
+        _near_valid = true;
     }
 
   private:
@@ -391,6 +492,9 @@ class NeighborSearch
     bool _fixed_tail = false;
     int _tail_built_for = -1; // the particle count the fixed blocks' cells were built for, or -1
     int_view _cell_offsets, _cell_cursor, _cell_of, _cell_particles, _row_count, _row_slots;
+    double_view _cell_x;
+    int_view _near;
+    bool _near_valid = false;
 };
 
 // The largest displacement of particles [0, n) between two position sets: a Verlet list built at x_ref with a

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Smoke test of `kmps bench` (no timing is checked): 2 steps of the 2D dam break; the JSON must hold every figure,
 # with a positive value where there must be one, and `kmps run --steps 3` must stop after 3 steps with the last
-# step written as a frame.
+# step written as a frame; `kmps bench --restart` starts from that run's checkpoint (step 3), and says so.
 set -euo pipefail
 kmps=$1
 cases=$2
@@ -27,5 +27,10 @@ PY
 last=$(tail -n 1 "$out/run/steps.csv" | cut -d, -f1)
 [ "$last" = 3 ] || { echo "run --steps 3 stopped at step $last" >&2; exit 1; }
 ls "$out/run/frames" | grep -q frame_00001.h5 || { echo "the last step was not written as a frame" >&2; exit 1; }
+"$kmps" bench --restart "$out/run" --steps 2 --warmup 0 --repeat 1 --json "$out/restart.json" >"$out/restart.txt"
+grep -q "from step 3 (t = " "$out/restart.txt" || { echo "bench --restart did not start from step 3" >&2; exit 1; }
+python3 -c "import json,sys; d=json.load(open(sys.argv[1])); assert d['steps'] == 2 and d['fluid'] == 1458, d" \
+    "$out/restart.json"
+"$kmps" bench --restart "$out/run/frames" --steps 2 2>/dev/null && { echo "bench --restart of no checkpoint accepted" >&2; exit 1; }
 "$kmps" bench "$cases/dam_break_2d.toml" --steps 0 2>/dev/null && { echo "--steps 0 accepted" >&2; exit 1; }
 echo "bench smoke ok"

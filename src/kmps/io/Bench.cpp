@@ -62,9 +62,9 @@ struct Sample
 
 } // namespace
 
-int benchCase( const Case& c, const BenchOptions& options )
+int benchCase( const Case& c, const BenchOptions& options, const SolverState* from )
 {
-    const HostParticles initial = generateParticles( c );
+    const HostParticles initial = from ? particlesOf( *from ) : generateParticles( c );
     int nfluid = 0;
     for ( int t : initial.type )
         nfluid += t == Fluid;
@@ -74,6 +74,8 @@ int benchCase( const Case& c, const BenchOptions& options )
                  options.backend.c_str() );
     if ( options.backend != "cuda" )
         std::printf( " (%d thread%s)", threads, threads == 1 ? "" : "s" );
+    if ( from )
+        std::printf( "; from step %ld (t = %.5g s)", from->step, from->time );
     std::printf( "; %d steps after %d, median of %d\n", options.steps, options.warmup, options.repeat );
     std::fflush( stdout );
 
@@ -84,6 +86,8 @@ int benchCase( const Case& c, const BenchOptions& options )
     {
         solver.reset();
         solver = createSolver( options.backend, c, initial );
+        if ( from )
+            solver->restore( *from );
         Sample s;
         try
         {
