@@ -19,6 +19,16 @@
 #include <limits>
 #include <vector>
 
+// The list fill by AVX-512 where the build targets it (CPU builds for this machine: -march=native); elsewhere,
+// and in device code, the scalar loop. Both give the same rows.
+#if defined( __AVX512F__ ) && defined( __AVX512VL__ ) && defined( __POPCNT__ ) && !defined( __CUDA_ARCH__ ) && \
+    !defined( KMPS_NO_AVX512_FILL )
+#define KMPS_FILL_AVX512 1
+#include <immintrin.h>
+#else
+#define KMPS_FILL_AVX512 0
+#endif
+
 namespace kmps
 {
 
@@ -318,8 +328,33 @@ class NeighborSearch
             int count = 0;
             forEachRange( i, [&]( const int first, const int last ) {
                 int c = count;
-                if ( c + ( last - first ) <= capacity ) // the whole range fits: no clamp per candidate
-                    for ( int s = first; s < last; ++s )
+                int s = first;
+#if KMPS_FILL_AVX512
+                // Eight candidates at a time: their distances as the scalar loop forms them (the same products and
+                // sums, so the same tests), the neighbors compressed to the front and stored at the next free
+                // slot, while eight slots are left in the row (the store writes all eight).
+                const __m512d vxi = _mm512_set1_pd( xi ), vyi = _mm512_set1_pd( yi ), vzi = _mm512_set1_pd( zi );
+                const __m512d vr2 = _mm512_set1_pd( r2 );
+                const __m256i vi = _mm256_set1_epi32( i );
+                while ( s < last && c + 8 <= capacity )
+                {
+                    const int len = last - s < 8 ? last - s : 8;
+                    const __mmask8 valid = static_cast<__mmask8>( ( 1u << len ) - 1u );
+                    const __m512d dx = _mm512_sub_pd( _mm512_maskz_loadu_pd( valid, px + s ), vxi );
+                    const __m512d dy = _mm512_sub_pd( _mm512_maskz_loadu_pd( valid, py + s ), vyi );
+                    const __m512d dz = _mm512_sub_pd( _mm512_maskz_loadu_pd( valid, pz + s ), vzi );
+                    const __m512d d2 = _mm512_add_pd( _mm512_add_pd( _mm512_mul_pd( dx, dx ), _mm512_mul_pd( dy, dy ) ),
+                                                      _mm512_mul_pd( dz, dz ) );
+                    const __m256i j = _mm256_maskz_loadu_epi32( valid, cell_particles + s );
+                    const __mmask8 within = _mm512_mask_cmp_pd_mask( valid, d2, vr2, _CMP_LT_OQ ) &
+                                            _mm256_mask_cmpneq_epi32_mask( valid, j, vi );
+                    _mm256_storeu_si256( reinterpret_cast<__m256i*>( row + c ), _mm256_maskz_compress_epi32( within, j ) );
+                    c += _mm_popcnt_u32( within );
+                    s += len;
+                }
+#endif
+                if ( c + ( last - s ) <= capacity ) // the rest fits: no clamp per candidate
+                    for ( ; s < last; ++s )
                     {
                         const int j = cell_particles[s];
                         const double dx = px[s] - xi, dy = py[s] - yi, dz = pz[s] - zi;
@@ -327,7 +362,7 @@ class NeighborSearch
                         c += ( j != i ) & ( dx * dx + dy * dy + dz * dz < r2 );
                     }
                 else
-                    for ( int s = first; s < last; ++s )
+                    for ( ; s < last; ++s )
                     {
                         const int j = cell_particles[s];
                         const double dx = px[s] - xi, dy = py[s] - yi, dz = pz[s] - zi;
