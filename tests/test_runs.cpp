@@ -243,10 +243,23 @@ TYPED_TEST( Runs, BlowUpsAreCaughtInTheirStep )
                 ASSERT_EQ( after.x[3 * k + a], before.x[3 * i + a] ) << "particle id " << before.id[i];
             ++k;
         }
-        const StepInfo next = rest->step();
-        EXPECT_TRUE( next.escaped.empty() );
-        EXPECT_TRUE( next.cg.converged );
+        // Taken out in place, the solver goes on as the one built anew does, to the bit.
+        solver->removeParticles( info.escaped );
+        ASSERT_EQ( solver->numParticles(), initial.size() - 1 );
+        for ( int k = 0; k < 5; ++k )
+        {
+            const StepInfo next = rest->step(), same = solver->step();
+            EXPECT_TRUE( next.escaped.empty() );
+            EXPECT_TRUE( next.cg.converged );
+            EXPECT_EQ( same.cg.iterations, next.cg.iterations ) << "step " << k;
+        }
         EXPECT_EQ( countFluid( rest->snapshot() ), countFluid( initial ) - 1 );
+        const HostParticles a = solver->snapshot(), b = rest->snapshot();
+        ASSERT_EQ( a.id, b.id );
+        for ( std::size_t k = 0; k < a.x.size(); ++k )
+            ASSERT_EQ( a.x[k], b.x[k] ) << "coordinate " << k % 3 << " of particle id " << a.id[k / 3];
+        for ( std::size_t k = 0; k < a.p.size(); ++k )
+            ASSERT_EQ( a.p[k], b.p[k] ) << "particle id " << a.id[k];
     }
     // A CG capped at one iteration: the third unconverged step in a row is the failure.
     {

@@ -76,10 +76,8 @@ HostParticles particlesOf( const SolverState& s )
     return h;
 }
 
-std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const Case& c, const SolverBase& solver,
-                                              const std::vector<std::int64_t>& ids )
+SolverState withoutIds( const SolverState& all, const std::vector<std::int64_t>& ids )
 {
-    const SolverState all = solver.state();
     std::vector<std::int64_t> gone( ids );
     std::sort( gone.begin(), gone.end() );
     SolverState kept = all;
@@ -107,6 +105,13 @@ std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const 
         kept.type.push_back( all.type[i] );
         kept.id.push_back( all.id[i] );
     }
+    return kept;
+}
+
+std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const Case& c, const SolverBase& solver,
+                                              const std::vector<std::int64_t>& ids )
+{
+    const SolverState kept = withoutIds( solver.state(), ids );
     auto next = createSolver( backend, c, particlesOf( kept ) );
     next->restore( kept );
     return next;

@@ -79,6 +79,14 @@ class SolverBase
     // restore() throws std::runtime_error if the state is not one of this case's.
     virtual SolverState state() const = 0;
     virtual void restore( const SolverState& s ) = 0;
+    // Takes fluid particles out (ids, those a step reported as escaped) in place: every other particle keeps its
+    // state and the solver its arrays, the neighbor lists rebuilt as a solver built from the remaining state
+    // (withoutParticles) rebuilds them, so that both go on to the same bits.
+    virtual void removeParticles( const std::vector<std::int64_t>& ids )
+    {
+        (void)ids;
+        throw std::logic_error( "this solver takes escaped particles out itself" );
+    }
     virtual std::vector<ProbeReading> probes() const = 0;
 
     // Benchmarking: with profiling on, every stage is fenced and timed into stageTimes().
@@ -100,6 +108,9 @@ std::unique_ptr<SolverBase> createSolver( const std::string& backend, const Case
 // the same state for every other particle, the neighbor lists rebuilt without them.
 std::unique_ptr<SolverBase> withoutParticles( const std::string& backend, const Case& c, const SolverBase& solver,
                                               const std::vector<std::int64_t>& ids );
+
+// The state without the particles `ids`, the others in their order.
+SolverState withoutIds( const SolverState& all, const std::vector<std::int64_t>& ids );
 
 // The particles of a state, as a solver is built from them.
 HostParticles particlesOf( const SolverState& s );

@@ -427,6 +427,30 @@ class Solver : public SolverBase
             if ( s.type[i] != type( i ) || ( i >= _fluid && s.id[i] != id( i ) ) )
                 throw std::runtime_error( "the checkpoint's particle " + std::to_string( i ) +
                                           " (id " + std::to_string( s.id[i] ) + ") does not match this case's" );
+        load( s );
+    }
+
+    void removeParticles( const std::vector<std::int64_t>& ids ) override
+    {
+        const SolverState kept = withoutIds( state(), ids );
+        int fluid = 0;
+        for ( const int t : kept.type )
+            fluid += t == Fluid;
+        // The arrays keep their size; the particles are the first n of them.
+        _fluid = fluid;
+        _s.n = _spare.n = kept.size();
+        const std::vector<int> blocks{ _fluid, _fluid + _walls, _s.n };
+        _search_velocity.setBlocks( blocks, true );
+        _search_pressure.setBlocks( blocks, true );
+        _probe_ids = probeParticles( _case, particlesOf( kept ) );
+        load( kept );
+    }
+
+    // A state of this solver's particles (in its order) into its arrays, and the lists built where it last
+    // built them.
+    void load( const SolverState& s )
+    {
+        const int n = _s.n;
         auto put3 = [n]( const std::vector<double>& in, const vector_view& v ) {
             auto h = Kokkos::create_mirror_view( Kokkos::HostSpace(), v );
             for ( int i = 0; i < n; ++i )
@@ -446,6 +470,7 @@ class Solver : public SolverBase
         put1( s.p, _s.p );
         put1( s.density, _s.density );
         put1( s.density_prev, _s.density_prev );
+        put1( s.type, _s.type );
         put1( s.id, _s.id );
         _step = s.step;
         _time = s.time;

@@ -310,7 +310,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
                          step, info.time, info.escaped.size(), ids.c_str(), info.escaped.size() > 5 ? ", ..." : "",
                          escaped_total );
             if ( !options.make_solver ) // a solver on ranks has taken them out itself
-                solver = withoutParticles( options.backend, c, *solver, info.escaped );
+                solver->removeParticles( info.escaped );
         }
         if ( !info.cg.converged )
             std::fprintf( stderr, "kmps: warning: step %ld: CG stopped at residual %.3g after %d iterations\n", step,
