@@ -116,11 +116,15 @@ class NeighborSearch
     // the blocks one after the other: its candidates then arrive in (nearly) increasing index order.
     // With `fixed_tail`, the caller promises that the particles after the first block never move (walls and
     // dummies): their cells are then built once, and later builds redo the first block's only.
-    void setBlocks( const std::vector<int>& ends, const bool fixed_tail = false )
+    // With `same_fixed_positions`, the fixed blocks hold the particles they held at the positions they had (only
+    // their indices moved, as when fluid particles are taken out): which cells they are near is kept.
+    void setBlocks( const std::vector<int>& ends, const bool fixed_tail = false, const bool same_fixed_positions = false )
     {
+        const int nblocks = std::max( 1, std::min( 3, static_cast<int>( ends.size() ) ) );
+        _keep_near = same_fixed_positions && fixed_tail && _fixed_tail && _near_valid && nblocks == _nblocks;
         for ( int b = 0; b < 3; ++b )
             _block_end[b] = b < static_cast<int>( ends.size() ) ? ends[b] : std::numeric_limits<int>::max();
-        _nblocks = std::max( 1, std::min( 3, static_cast<int>( ends.size() ) ) );
+        _nblocks = nblocks;
         _fixed_tail = fixed_tail && _nblocks > 1;
         _tail_built_for = -1;
         allocateCells();
@@ -236,8 +240,9 @@ class NeighborSearch
             } );
         if ( !_fixed_tail )
             _near_valid = false;
-        else if ( !first_only )
+        else if ( !first_only && !_keep_near )
             findNearFixed( space, x );
+        _keep_near = false;
     }
 
     // The cell list as a kernel sees it.
@@ -530,6 +535,7 @@ class NeighborSearch
     double_view _cell_x;
     int_view _near;
     bool _near_valid = false;
+    bool _keep_near = false; // the next full build keeps `_near` (setBlocks with same_fixed_positions)
 };
 
 // The largest displacement of particles [0, n) between two position sets: a Verlet list built at x_ref with a

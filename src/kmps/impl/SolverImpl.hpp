@@ -440,8 +440,9 @@ class Solver : public SolverBase
         _fluid = fluid;
         _s.n = _spare.n = kept.size();
         const std::vector<int> blocks{ _fluid, _fluid + _walls, _s.n };
-        _search_velocity.setBlocks( blocks, true );
-        _search_pressure.setBlocks( blocks, true );
+        // Walls and dummies are where they were (only their indices moved): the cells they are near are kept.
+        _search_velocity.setBlocks( blocks, true, true );
+        _search_pressure.setBlocks( blocks, true, true );
         _probe_ids = probeParticles( _case, particlesOf( kept ) );
         load( kept );
     }
