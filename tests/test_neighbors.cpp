@@ -93,6 +93,21 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
             }
 }
 
+// Two lists with the same rows, entry for entry and in the same order.
+template <class Mem>
+void expectSameRows( const NeighborList<Mem>& list, const NeighborList<Mem>& expected, const int rows,
+                     const char* when )
+{
+    const auto a = test::toHostView( list.offsets ), b = test::toHostView( expected.offsets );
+    const auto na = test::toHostView( list.neighbors ), nb = test::toHostView( expected.neighbors );
+    for ( int i = 0; i < rows; ++i )
+    {
+        ASSERT_EQ( a( i + 1 ), b( i + 1 ) ) << when << ", row " << i;
+        for ( int k = a( i ); k < a( i + 1 ); ++k )
+            ASSERT_EQ( na( k ), nb( k ) ) << when << ", row " << i;
+    }
+}
+
 // Blocks after the first that never move keep their cells; a rebuild after the first block has moved gives the
 // list a fresh search gives, entry for entry.
 TYPED_TEST( Neighbors, FixedTailRebuildsOnlyTheFirstBlock )
@@ -128,14 +143,7 @@ TYPED_TEST( Neighbors, FixedTailRebuildsOnlyTheFirstBlock )
     fresh.setBlocks( blocks );
     NeighborList<mem> expected;
     fresh.build( exec(), moved.x, n, expected );
-    const auto a = test::toHostView( list.offsets ), b = test::toHostView( expected.offsets );
-    const auto na = test::toHostView( list.neighbors ), nb = test::toHostView( expected.neighbors );
-    for ( int i = 0; i < n; ++i )
-    {
-        ASSERT_EQ( a( i + 1 ), b( i + 1 ) );
-        for ( int k = a( i ); k < a( i + 1 ); ++k )
-            ASSERT_EQ( na( k ), nb( k ) ) << "row " << i;
-    }
+    expectSameRows( list, expected, n, "after the first block moved" );
 }
 
 // Fixed blocks that lie along one side only (a wall and its dummies): rows far from them skip those blocks, rows
@@ -171,14 +179,7 @@ TYPED_TEST( Neighbors, FixedBlocksFarFromARowAreSkippedWithoutLosingPairs )
         search.build( exec(), d.x, n, list );
         every.build( exec(), d.x, n, expected );
         EXPECT_GT( expectBruteForce( at, list, radius, when ), 10L * n );
-        const auto a = test::toHostView( list.offsets ), b = test::toHostView( expected.offsets );
-        const auto na = test::toHostView( list.neighbors ), nb = test::toHostView( expected.neighbors );
-        for ( int i = 0; i < n; ++i )
-        {
-            ASSERT_EQ( a( i + 1 ), b( i + 1 ) ) << when;
-            for ( int k = a( i ); k < a( i + 1 ); ++k )
-                ASSERT_EQ( na( k ), nb( k ) ) << when << ", row " << i;
-        }
+        expectSameRows( list, expected, n, when );
     };
     compare( h, "first build" );
     for ( int i = 0; i < n / 2; ++i )
