@@ -10,12 +10,13 @@ cd "$top"
 what=${1:-build}
 [ $# -gt 0 ] && shift
 
-# 1. System packages (Debian names), installed only when missing. povray, ffmpeg and paraview serve kmps render and
+# 1. System packages (Debian names), installed only when missing. povray, ffmpeg and paraview (its pvpython is in
+# python3-paraview, which --no-install-recommends leaves out) serve kmps render and
 # the pictures tests (about 2 minutes to install on a fresh machine, measured); clang and libclang-rt-14-dev
 # (libFuzzer) the case-reader fuzzing step of `test`.
 packages=(g++ cmake ninja-build git ca-certificates xz-utils patch libhdf5-dev hdf5-tools libeigen3-dev
           libtomlplusplus-dev libgtest-dev libhypre-dev python3 python3-numpy python3-matplotlib python3-h5py
-          zlib1g-dev povray ffmpeg paraview clang libclang-rt-14-dev)
+          zlib1g-dev povray ffmpeg paraview python3-paraview clang libclang-rt-14-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
