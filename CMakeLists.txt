@@ -23,6 +23,10 @@ if(KMPS_ENABLE_MPI)
   include(KmpsMPI)
 endif()
 find_package(HDF5 REQUIRED COMPONENTS C)
+if(KMPS_ENABLE_MPI AND NOT HDF5_IS_PARALLEL)
+  message(FATAL_ERROR "kmps: KMPS_ENABLE_MPI writes its frames by parallel HDF5; the HDF5 found (${HDF5_C_LIBRARIES}) \
+is serial (Debian: apt-get install libhdf5-openmpi-dev; or point HDF5_ROOT at an MPI build of HDF5).")
+endif()
 find_package(tomlplusplus REQUIRED)
 
 # CPU builds are for the machine they are built on: the particle sums vectorize their weights (the log weight's log

@@ -16,8 +16,9 @@ for t in kokkos-4.6.01.tar.xz kokkos-kernels-4.6.01.tar.xz cabana-0.7.0.tar.xz; 
   fi
 done
 
-# Open MPI (Debian names), installed only when missing, as cmake/bootstrap.sh installs its packages.
-packages=(libopenmpi-dev openmpi-bin)
+# Open MPI and HDF5's Open MPI flavour (the frames written by every rank; beside the serial libhdf5-dev, which the
+# single-node build keeps), Debian names, installed only when missing, as cmake/bootstrap.sh installs its packages.
+packages=(libopenmpi-dev openmpi-bin libhdf5-openmpi-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -31,8 +32,8 @@ if [ ${#missing[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
   fi
 fi
-if ! command -v mpicxx >/dev/null || ! command -v mpirun >/dev/null; then
-  echo "mpi: no MPI (mpicxx, mpirun) on this machine and none could be installed; the MPI build is skipped"
+if ! command -v mpicxx >/dev/null || ! command -v mpirun >/dev/null || ! command -v h5pcc >/dev/null; then
+  echo "mpi: no MPI (mpicxx, mpirun) or parallel HDF5 (h5pcc) on this machine and none could be installed; the MPI build is skipped"
   exit 0
 fi
 

@@ -31,3 +31,6 @@ if(NOT MPIEXEC_EXECUTABLE)
 endif()
 message(STATUS "kmps: MPI ranks on Cabana ${Cabana_VERSION} (${Cabana_DIR}), Kokkos ${Kokkos_VERSION}, \
 tests through ${MPIEXEC_EXECUTABLE}")
+# The frames of a run on ranks are written by every rank at once (parallel HDF5, MPI-IO): the MPI build takes
+# HDF5's MPI flavour (Debian: libhdf5-openmpi-dev, beside the serial libhdf5-dev), checked after find_package.
+set(HDF5_PREFER_PARALLEL TRUE)

@@ -52,6 +52,10 @@ add_library(kmps
 target_include_directories(kmps PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 find_package(ZLIB REQUIRED)
 target_link_libraries(kmps PUBLIC kmps_case kmps_hypre kmps_coarse Kokkos::kokkos Kokkos::kokkoskernels hdf5::hdf5 ZLIB::ZLIB)
+if(KMPS_ENABLE_MPI)
+  # HDF5's MPI flavour (the frames written by every rank) includes mpi.h.
+  target_link_libraries(kmps PUBLIC MPI::MPI_CXX)
+endif()
 target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 add_executable(kmps_cli app/main.cpp)
@@ -63,7 +67,7 @@ target_compile_options(kmps_cli PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -We
 
 # The distributed building blocks (KMPS_ENABLE_MPI): particles across ranks on Cabana, the distributed PPE.
 if(KMPS_ENABLE_MPI)
-  add_library(kmps_mpi STATIC kmps/mpi/Decomposition.cpp kmps/mpi/RunOnRanks.cpp)
+  add_library(kmps_mpi STATIC kmps/mpi/Decomposition.cpp kmps/mpi/FramesOnRanks.cpp kmps/mpi/RunOnRanks.cpp)
   target_link_libraries(kmps_mpi PUBLIC kmps Cabana::Core MPI::MPI_CXX)
   target_compile_definitions(kmps_mpi PUBLIC KMPS_HAVE_MPI)
   target_compile_options(kmps_mpi PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)

@@ -2,7 +2,7 @@
 # cannot use. Label `mpi`; each run alone (they oversubscribe the cores), one OpenMP thread a rank.
 find_package(GTest REQUIRED)
 
-add_executable(kmps_mpi_tests main.cpp test_decomposition.cpp test_particles.cpp test_ppe.cpp test_step.cpp)
+add_executable(kmps_mpi_tests main.cpp test_decomposition.cpp test_frames.cpp test_particles.cpp test_ppe.cpp test_step.cpp)
 target_link_libraries(kmps_mpi_tests PRIVATE kmps_mpi GTest::gtest)
 target_compile_definitions(kmps_mpi_tests PRIVATE KMPS_CASES_DIR="${PROJECT_SOURCE_DIR}/cases"
                                                   KMPS_MPI_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")

@@ -153,7 +153,7 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
                       : "" );
 
     XdmfIndex xdmf( ( dir / "kmps.xdmf" ).string() );
-    int frame_count = 0;
+    int frame_count = 0; // the root's count names the frames (on several ranks the writer takes rank 0's name)
     if ( append && root )
         for ( const auto& [name, summary] : keptFrames( dir, *from ) )
         {
@@ -168,18 +168,33 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
     auto writeOutput = [&]( const long step ) {
         char name[64];
         std::snprintf( name, sizeof name, "frames/frame_%05d.h5", frame_count++ );
-        const HostParticles h = solver->snapshot(); // collective on several ranks
-        if ( !root )
-            return;
+        const std::string path = ( dir / name ).string();
         SurfaceMesh mesh;
-        if ( surface )
-        {
+        auto extract = [&]( const HostParticles& h ) {
             const auto start = std::chrono::steady_clock::now();
             mesh = surface->extract( h );
             surface_seconds += std::chrono::duration<double>( std::chrono::steady_clock::now() - start ).count();
+        };
+        if ( options.write_frame )
+        {
+            // Several ranks: the surface from the fluid gathered to the root, then every rank writes its rows.
+            if ( c.surface )
+            {
+                const HostParticles fluid = options.surface_fluid( *solver ); // collective
+                if ( surface )
+                    extract( fluid );
+            }
+            options.write_frame( *solver, path, step, surface ? &mesh : nullptr ); // collective
         }
-        writeFrame( ( dir / name ).string(), h, solver->time(), step, surface ? &mesh : nullptr );
-        xdmf.add( name, solver->time(), solver->numParticles(), surface ? &mesh : nullptr );
+        else
+        {
+            const HostParticles h = solver->snapshot();
+            if ( surface )
+                extract( h );
+            writeFrame( path, h, solver->time(), step, surface ? &mesh : nullptr );
+        }
+        if ( root )
+            xdmf.add( name, solver->time(), solver->numParticles(), surface ? &mesh : nullptr );
     };
 
     std::vector<std::string> probe_columns{ "step", "t" };

@@ -3,6 +3,7 @@
 #include <kmps/io/Case.hpp>
 #include <kmps/io/Checkpoint.hpp>
 #include <kmps/Solver.hpp>
+#include <kmps/surface/Mesh.hpp>
 
 #include <functional>
 #include <memory>
@@ -29,6 +30,11 @@ struct RunOptions
     std::function<bool( bool )> any_rank;
     std::string ranks_note; // for the log: "4 MPI ranks as 2 x 2 blocks ..."
     std::function<void( const SolverBase&, double wall_seconds )> on_finish; // on every rank, when the loop ends
+    // The frames on several ranks (mpi/FramesOnRanks.hpp): every rank writes its part of each frame's file, and
+    // the root extracts the free surface from the fluid that `surface_fluid` gathers to it. Unset (one rank): the
+    // root writes a snapshot of the solver by writeFrame().
+    std::function<HostParticles( const SolverBase& )> surface_fluid;
+    std::function<void( const SolverBase&, const std::string& path, long step, const SurfaceMesh* )> write_frame;
 };
 
 // Refuses (with the reason) an output directory that holds an earlier run, unless overwrite; "" when usable.

@@ -364,6 +364,13 @@ class DistributedSolver : public SolverBase
         return sorted;
     }
 
+    // This rank's owned particles (fluid, wall, dummy; each by cell), for the frames written by every rank.
+    HostParticles ownedParticles() const
+    {
+        pushOwned();
+        return _particles.toHost();
+    }
+
     // Collective, as everything below.
     HostParticles snapshot() const override { return gatherAll(); }
 

@@ -3,6 +3,7 @@
 #include <kmps/Solver.hpp>
 #include <kmps/mpi/Decomposition.hpp>
 #include <kmps/mpi/DistributedSolver.hpp>
+#include <kmps/mpi/FramesOnRanks.hpp>
 
 #include <Kokkos_Core.hpp>
 #include <mpi.h>
@@ -47,6 +48,15 @@ int runCaseOnRanks( const Case& c, RunOptions options, const Checkpoint* from )
         return any != 0;
     };
     options.ranks_note = decomposeCase( MPI_COMM_WORLD, c ).describe();
+    using Distributed = DistributedSolver<Kokkos::DefaultExecutionSpace>;
+    options.surface_fluid = []( const SolverBase& base ) {
+        return gatherFluidToRoot( MPI_COMM_WORLD, dynamic_cast<const Distributed&>( base ).ownedParticles() );
+    };
+    options.write_frame = []( const SolverBase& base, const std::string& path, const long step,
+                              const SurfaceMesh* surface ) {
+        const auto& solver = dynamic_cast<const Distributed&>( base );
+        writeFrameOnRanks( MPI_COMM_WORLD, path, solver.ownedParticles(), solver.time(), step, surface );
+    };
     options.on_finish = [rank, size]( const SolverBase& base, const double wall ) {
         const auto& solver = dynamic_cast<const DistributedSolver<Kokkos::DefaultExecutionSpace>&>( base );
         const PhaseTimes& t = solver.phaseTimes();
