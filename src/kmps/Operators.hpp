@@ -42,7 +42,16 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                 return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
             };
             double phi_hat = phi( i );
-            if ( local_minimum )
+            // Over the neighbors within re: a kept weight is -1 exactly where r2 < re^2 fails (numberDensity
+            // formed both from the same differences), so with kept weights no distance is formed again.
+            if ( local_minimum && use_kept )
+                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                {
+                    const int j = neighbors( k );
+                    if ( kept( k ) >= 0.0 && carries( j ) && phi( j ) < phi_hat )
+                        phi_hat = phi( j );
+                }
+            else if ( local_minimum )
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
