@@ -1,9 +1,12 @@
 // Eq. 5 and Eq. 6 on polynomial fields at the interior of a lattice: exact for a linear gradient and a
-// quadratic Laplacian, with n0 and lambda from the same lattice.
+// quadratic Laplacian, with n0 and lambda from the same lattice; and the collision model against a wall of particles.
 #include <kmps/NeighborList.hpp>
 #include <kmps/Operators.hpp>
+#include <kmps/Update.hpp>
 
 #include "Harness.hpp"
+
+#include <vector>
 
 using namespace kmps;
 
@@ -99,5 +102,61 @@ TYPED_TEST( Operators, CorrectedGradientIsExactWhereTheNeighborhoodIsCut )
             }
             // Eq. 5 at the face sees about half of the vertical gradient: the correction is what makes it exact.
             EXPECT_LT( std::abs( g( face, up ) / expect[up] ), 0.8 ) << dim << "D re " << re;
+        }
+}
+
+// The collision model against a wall of particles on a square lattice (3D): a fluid particle coming down onto the
+// middle of a square of four wall particles is l0/sqrt(2) ~ 0.71 l0 from each of them when it reaches the wall's
+// plane. At the collision distance of 0.5 l0 no wall particle ever acts on it (the 3D dam break's leak); with a
+// wall collision distance of 0.75 l0 the four act on it from 0.2 l0 above the plane, as the model says (each closing
+// pair loses (1 + e) of its normal approach speed), while fluid pairs keep 0.5 l0.
+TYPED_TEST( Operators, WallCollisionDistanceReachesTheMiddleOfASquareOfWallParticles )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.02, e = 0.2, dt = 1e-4, h = 0.2;
+    auto run = [&]( const double wall, const std::vector<double>& fluid_x, const std::vector<double>& fluid_u ) {
+        HostParticles p;
+        p.dim = 3;
+        auto add = [&]( const double* x, const double* u, int type ) {
+            p.x.insert( p.x.end(), x, x + 3 );
+            p.u.insert( p.u.end(), u, u + 3 );
+            p.p.push_back( 0.0 );
+            p.density.push_back( 0.0 );
+            p.type.push_back( type );
+            p.id.push_back( static_cast<std::int64_t>( p.id.size() ) );
+        };
+        const int fluid = static_cast<int>( fluid_x.size() / 3 );
+        for ( int f = 0; f < fluid; ++f )
+            add( &fluid_x[3 * f], &fluid_u[3 * f], Fluid );
+        const double zero[3] = { 0.0, 0.0, 0.0 };
+        for ( int j = 0; j < 6; ++j )
+            for ( int i = 0; i < 6; ++i )
+            {
+                const double x[3] = { i * l0, j * l0, 1.0 * l0 };
+                add( x, zero, Wall );
+            }
+        auto d = test::withNeighbors<exec>( p, 3, 6, l0, 2.0 );
+        Kokkos::View<double* [3], mem> du( "du", p.size() );
+        collide( exec(), 0.5 * l0, wall * l0, e, dt, d.s, d.list, du, fluid );
+        return toHost( d.s, 3 ).u;
+    };
+    // Over the middle of the square (2, 2)-(3, 3), 0.2 l0 above the wall's plane, coming straight down.
+    const std::vector<double> above{ 2.5 * l0, 2.5 * l0, ( 1.0 + h ) * l0 }, down{ 0.0, 0.0, -1.0 };
+    EXPECT_EQ( run( 0.5, above, down )[2], -1.0 ) << "no wall particle within 0.5 l0";
+    // Four pairs at r = l0 sqrt(0.5 + h^2), each closing at h / sqrt(0.5 + h^2): u_z gains 4 (1 + e) h^2 / (0.5 + h^2).
+    const std::vector<double> u = run( 0.75, above, down );
+    EXPECT_NEAR( u[2], -1.0 + 4.0 * ( 1.0 + e ) * h * h / ( 0.5 + h * h ), 1e-12 );
+    EXPECT_NEAR( u[0], 0.0, 1e-12 );
+    EXPECT_NEAR( u[1], 0.0, 1e-12 );
+    // Two fluid particles far above the wall, 0.6 l0 apart and closing: no collision at either wall distance; at
+    // 0.4 l0 apart they collide (fluid pairs keep 0.5 l0: each takes half the impulse).
+    for ( const double wall : { 0.5, 0.75 } )
+        for ( const double gap : { 0.6, 0.4 } )
+        {
+            const std::vector<double> x{ 2.5 * l0, 2.5 * l0, 4.5 * l0, ( 2.5 + gap ) * l0, 2.5 * l0, 4.5 * l0 };
+            const std::vector<double> v{ 1.0, 0.0, 0.0, -1.0, 0.0, 0.0 };
+            const std::vector<double> w = run( wall, x, v );
+            EXPECT_NEAR( w[0], gap > 0.5 ? 1.0 : 1.0 - 0.5 * ( 1.0 + e ) * 2.0, 1e-12 ) << wall << " " << gap;
         }
 }

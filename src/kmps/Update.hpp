@@ -61,8 +61,8 @@ void predict( const ExecutionSpace& space, const Operator& op, const double visc
 // with restitution e (a wall or dummy partner does not move). Velocities are read before any is changed, so the
 // result does not depend on the order of the pairs.
 template <class ExecutionSpace, class MemorySpace>
-void collide( const ExecutionSpace& space, const double distance, const double restitution, const double dt,
-              Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
+void collide( const ExecutionSpace& space, const double distance, const double wall_distance, const double restitution,
+              const double dt, Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
               const Kokkos::View<double* [3], MemorySpace>& du, const int rows )
 {
     ScopedRegion region( "kmps::update::collision" );
@@ -71,7 +71,7 @@ void collide( const ExecutionSpace& space, const double distance, const double r
     const auto type = s.type;
     const auto offsets = list.offsets;
     const auto neighbors = list.neighbors;
-    const double d2 = distance * distance, e = restitution;
+    const double d2 = distance * distance, dw2 = wall_distance * wall_distance, e = restitution;
     Kokkos::parallel_for(
         "kmps::update::collision", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
@@ -82,7 +82,7 @@ void collide( const ExecutionSpace& space, const double distance, const double r
                     const int j = neighbors( k );
                     const double r[3] = { x( j, 0 ) - x( i, 0 ), x( j, 1 ) - x( i, 1 ), x( j, 2 ) - x( i, 2 ) };
                     const double r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-                    if ( r2 >= d2 || r2 == 0.0 )
+                    if ( r2 >= ( type( j ) == Fluid ? d2 : dw2 ) || r2 == 0.0 )
                         continue;
                     const double inv = 1.0 / math::sqrt( r2 );
                     // Normal approach speed (positive when closing).

@@ -146,10 +146,10 @@ class Solver : public SolverBase
             predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluid );
             // The pressure list holds every pair a collision can involve (its radius is the larger), in a sixth
             // of the velocity list's candidates in 3D.
-            const double distance = c.collision_distance * c.l0;
+            const double distance = c.collision_distance * c.l0, wall = c.wall_collision_distance * c.l0;
             if ( c.collision )
-                collide( space, distance, c.restitution, dt, _s,
-                         distance < _op_pressure.re ? _list_pressure : _list_velocity, _du, fluid );
+                collide( space, distance, wall, c.restitution, dt, _s,
+                         std::max( distance, wall ) < _op_pressure.re ? _list_pressure : _list_velocity, _du, fluid );
         } );
 
         // 1-2 again at the predicted positions, for the pressure radius: n*.

@@ -599,6 +599,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
     c.collision = in.boolean( "method.collision", c.collision );
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
+    c.wall_collision_distance = in.number( "method.wall_collision_distance", c.collision_distance );
     c.restitution = in.number( "method.restitution", c.restitution );
     c.shifting = in.number( "method.shifting", c.shifting );
     c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
@@ -755,6 +756,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.gamma", c.gamma, 0.0, 1.0 );
     within( "method.surface_threshold", c.surface_threshold, 0.0, 1.0 );
     within( "method.collision_distance", c.collision_distance, 0.0, 1.0 );
+    within( "method.wall_collision_distance", c.wall_collision_distance, 0.0, 1.0 );
     within( "method.restitution", c.restitution, 0.0, 1.0 );
     within( "method.shifting", c.shifting, 0.0, 1.0 );
     within( "method.shifting_max_shift", c.shifting_max_shift, 0.0, 0.5 );
@@ -1124,6 +1126,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
                                      { "collision", c.collision },
                                      { "collision_distance", c.collision_distance },
+                                     { "wall_collision_distance", c.wall_collision_distance },
                                      { "restitution", c.restitution },
                                      { "shifting", c.shifting },
                                      { "shifting_max_shift", c.shifting_max_shift },

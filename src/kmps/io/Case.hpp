@@ -87,6 +87,10 @@ struct Case
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;
     double collision_distance = 0.5; // in l0
+    // In l0, against a wall or dummy particle (the case reader's default: collision_distance). In 3D a fluid
+    // particle above the middle of a square of wall particles is l0/sqrt(2) from each: at 0.5 l0 it can fall
+    // through the wall (see README).
+    double wall_collision_distance = 0.5;
     double restitution = 0.2;
     // Particle shifting (Shifting.hpp), not in the paper: the fraction of a particle's offset from a uniform
     // arrangement removed per step (0: off), each shift at most shifting_max_shift l0.

@@ -175,12 +175,13 @@ class DistributedSolver : public SolverBase
         updateGhosts();
         if ( c.collision )
         {
-            const double distance = c.collision_distance * c.l0;
+            const double distance = c.collision_distance * c.l0, wall = c.wall_collision_distance * c.l0;
             grow( _du, owned(), "kmps::mpi::collision_velocity" );
             timed( _times.update, [&] {
                 // The pressure list holds every pair a collision can involve when its radius is the larger.
-                collide( space, distance, c.restitution, dt, _s,
-                         distance < _op_pressure.re ? _list_pressure : _list_velocity, _du, fluidRows() );
+                collide( space, distance, wall, c.restitution, dt, _s,
+                         std::max( distance, wall ) < _op_pressure.re ? _list_pressure : _list_velocity, _du,
+                         fluidRows() );
             } );
             updateGhosts();
         }
