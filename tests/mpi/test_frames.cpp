@@ -98,6 +98,11 @@ TEST_F( Frames, WrittenByEveryRankIsTheFrameOfTheWholeSet )
         EXPECT_EQ( a.particles.p, b.particles.p );
         EXPECT_EQ( a.particles.density, b.particles.density );
         EXPECT_EQ( a.particles.type, b.particles.type );
+        // And both are the set itself (the two writers share the file's layout, writeFrameInto).
+        EXPECT_EQ( a.particles.id, all.id );
+        EXPECT_EQ( a.particles.x, all.x );
+        EXPECT_EQ( a.particles.p, all.p );
+        EXPECT_EQ( a.particles.type, all.type );
         EXPECT_EQ( a.particles.dim, 3 );
         EXPECT_EQ( a.time, 0.125 );
         EXPECT_EQ( a.step, 42 );

@@ -19,18 +19,44 @@ inline void check( const herr_t status, const std::string& what )
         throw std::runtime_error( "HDF5: " + what + " failed" );
 }
 
+// A dataset of rows x cols (one dimension when cols = 1), of which this writer writes rows first .. first + count - 1
+// from `data` with the transfer properties `transfer` (H5P_DEFAULT; collective MPI-IO where several ranks each
+// write their rows of one file: every rank creates the dataset, also one with count = 0).
+template <class T>
+void writeRows( const hid_t where, const char* name, const hid_t type, const T* data, const hsize_t rows,
+                const hsize_t cols, const hsize_t first, const hsize_t count, const hid_t transfer = H5P_DEFAULT )
+{
+    const int dims = cols > 1 ? 2 : 1;
+    const hsize_t extent[2] = { rows, cols };
+    const hid_t file_space = H5Screate_simple( dims, extent, nullptr );
+    const hid_t set = H5Dcreate2( where, name, type, file_space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+    if ( set < 0 )
+    {
+        H5Sclose( file_space );
+        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
+    }
+    const hsize_t start[2] = { first, 0 }, block[2] = { count > 0 ? count : 1, cols };
+    const hid_t memory_space = H5Screate_simple( dims, block, nullptr );
+    if ( count > 0 )
+        H5Sselect_hyperslab( file_space, H5S_SELECT_SET, start, nullptr, block, nullptr );
+    else
+    {
+        H5Sselect_none( file_space );
+        H5Sselect_none( memory_space );
+    }
+    const T none{};
+    const herr_t status = H5Dwrite( set, type, memory_space, file_space, transfer, count > 0 ? data : &none );
+    H5Sclose( memory_space );
+    H5Dclose( set );
+    H5Sclose( file_space );
+    check( status, std::string( "writing " ) + name );
+}
+
 template <class T>
 void writeDataset( const hid_t file, const char* name, const hid_t type, const T* data, const hsize_t rows,
                    const hsize_t cols )
 {
-    const hsize_t dims[2] = { rows, cols };
-    const hid_t space = H5Screate_simple( cols > 1 ? 2 : 1, dims, nullptr );
-    const hid_t set = H5Dcreate2( file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-    if ( set < 0 )
-        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
-    check( H5Dwrite( set, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data ), std::string( "writing " ) + name );
-    H5Dclose( set );
-    H5Sclose( space );
+    writeRows( file, name, type, data, rows, cols, 0, rows );
 }
 
 // Opens a file for reading, with HDF5's own error printing silenced: a failure is reported once, by the caller.

@@ -1,5 +1,6 @@
 #include <kmps/io/Output.hpp>
 
+#include <kmps/io/FrameFile.hpp>
 #include <kmps/io/Hdf5.hpp>
 
 #include <cstdio>
@@ -12,6 +13,45 @@ namespace kmps
 {
 using namespace hdf5;
 
+void writeFrameInto( const hid_t file, const hid_t transfer, const HostParticles& h, const FrameRows& rows,
+                     const double time, const long step, const int dim, const FrameSurface& surface )
+{
+    const hsize_t n = h.size();
+    writeRows( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), rows.total, 3, rows.first, n, transfer );
+    writeRows( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), rows.total, 3, rows.first, n, transfer );
+    writeRows( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), rows.total, 1, rows.first, n, transfer );
+    writeRows( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), rows.total, 1, rows.first, n, transfer );
+    writeRows( file, "type", H5T_NATIVE_INT32, h.type.data(), rows.total, 1, rows.first, n, transfer );
+    writeRows( file, "id", H5T_NATIVE_INT64, h.id.data(), rows.total, 1, rows.first, n, transfer );
+    writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
+    writeAttribute( file, "step", H5T_NATIVE_LONG, step );
+    writeAttribute( file, "dimension", H5T_NATIVE_INT, dim );
+    const SurfaceMesh* m = surface.mesh;
+    if ( !m )
+        return;
+    const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
+    if ( group < 0 )
+        throw std::runtime_error( "HDF5: cannot create group surface" );
+    try
+    {
+        const hsize_t nv = surface.vertices, nc = surface.cells;
+        const hsize_t mine_v = surface.writes_arrays ? nv : 0, mine_c = surface.writes_arrays ? nc : 0;
+        writeRows( group, "vertices", H5T_NATIVE_DOUBLE, m->vertices.data(), nv, 3, 0, mine_v, transfer );
+        writeRows( group, "normals", H5T_NATIVE_DOUBLE, m->normals.data(), nv, 3, 0, mine_v, transfer );
+        writeRows( group, m->dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32, m->cells.data(), nc,
+                   m->nodesPerCell(), 0, mine_c, transfer );
+        writeAttribute( group, "level", H5T_NATIVE_DOUBLE, m->level );
+        writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, m->spacing );
+        writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, m->radius );
+    }
+    catch ( ... )
+    {
+        H5Gclose( group );
+        throw;
+    }
+    H5Gclose( group );
+}
+
 void writeFrame( const std::string& path, const HostParticles& h, const double time, const long step,
                  const SurfaceMesh* surface )
 {
@@ -19,31 +59,11 @@ void writeFrame( const std::string& path, const HostParticles& h, const double t
     const hid_t file = createFileInMemory( path );
     try
     {
-        const hsize_t n = h.size();
-        writeDataset( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), n, 3 );
-        writeDataset( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), n, 3 );
-        writeDataset( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), n, 1 );
-        writeDataset( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), n, 1 );
-        writeDataset( file, "type", H5T_NATIVE_INT32, h.type.data(), n, 1 );
-        writeDataset( file, "id", H5T_NATIVE_INT64, h.id.data(), n, 1 );
-        writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
-        writeAttribute( file, "step", H5T_NATIVE_LONG, step );
-        writeAttribute( file, "dimension", H5T_NATIVE_INT, h.dim );
+        FrameSurface s;
         if ( surface )
-        {
-            const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-            if ( group < 0 )
-                throw std::runtime_error( "HDF5: cannot create group surface in " + path );
-            const hsize_t nv = surface->numVertices(), nc = surface->numCells();
-            writeDataset( group, "vertices", H5T_NATIVE_DOUBLE, surface->vertices.data(), nv, 3 );
-            writeDataset( group, "normals", H5T_NATIVE_DOUBLE, surface->normals.data(), nv, 3 );
-            writeDataset( group, surface->dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32, surface->cells.data(), nc,
-                          surface->nodesPerCell() );
-            writeAttribute( group, "level", H5T_NATIVE_DOUBLE, surface->level );
-            writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, surface->spacing );
-            writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, surface->radius );
-            H5Gclose( group );
-        }
+            s = FrameSurface{ surface, static_cast<hsize_t>( surface->numVertices() ),
+                              static_cast<hsize_t>( surface->numCells() ), true };
+        writeFrameInto( file, H5P_DEFAULT, h, FrameRows{ static_cast<hsize_t>( h.size() ), 0 }, time, step, h.dim, s );
     }
     catch ( ... )
     {

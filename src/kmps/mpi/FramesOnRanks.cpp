@@ -1,6 +1,6 @@
 #include <kmps/mpi/FramesOnRanks.hpp>
 
-#include <kmps/io/Hdf5.hpp>
+#include <kmps/io/FrameFile.hpp>
 
 #include <algorithm>
 #include <cstdint>
@@ -61,38 +61,6 @@ std::vector<T> allToAll( MPI_Comm comm, const std::vector<T>& values, const int 
     MPI_Alltoallv( packed.empty() ? &none : packed.data(), send_counts.data(), send_displs.data(), type,
                    out.empty() ? &none : out.data(), receive_counts.data(), receive_displs.data(), type, comm );
     return out;
-}
-
-// One dataset of `rows` x `cols` (one dimension when cols = 1) created by every rank, of which this rank writes
-// rows first .. first + count - 1 from `data` (collective).
-template <class T>
-void writeRows( const hid_t where, const char* name, const hid_t type, const T* data, const hsize_t rows,
-                const hsize_t cols, const hsize_t first, const hsize_t count, const hid_t transfer )
-{
-    const int dims = cols > 1 ? 2 : 1;
-    const hsize_t extent[2] = { rows, cols };
-    const hid_t file_space = H5Screate_simple( dims, extent, nullptr );
-    const hid_t set = H5Dcreate2( where, name, type, file_space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-    if ( set < 0 )
-    {
-        H5Sclose( file_space );
-        throw std::runtime_error( std::string( "HDF5: cannot create dataset " ) + name );
-    }
-    const hsize_t start[2] = { first, 0 }, block[2] = { count > 0 ? count : 1, cols };
-    const hid_t memory_space = H5Screate_simple( dims, block, nullptr );
-    if ( count > 0 )
-        H5Sselect_hyperslab( file_space, H5S_SELECT_SET, start, nullptr, block, nullptr );
-    else
-    {
-        H5Sselect_none( file_space );
-        H5Sselect_none( memory_space );
-    }
-    const T none{};
-    const herr_t status = H5Dwrite( set, type, memory_space, file_space, transfer, count > 0 ? data : &none );
-    H5Sclose( memory_space );
-    H5Dclose( set );
-    H5Sclose( file_space );
-    hdf5::check( status, std::string( "writing " ) + name );
 }
 
 } // namespace
@@ -206,25 +174,31 @@ void writeFrameOnRanks( MPI_Comm comm, const std::string& rank0_path, const Host
     path.resize( length );
     MPI_Bcast( path.data(), length, MPI_CHAR, 0, comm );
     const FrameBlock block = frameBlock( comm, owned );
-    const HostParticles& h = block.particles;
 
-    // What rank 0 knows of the surface, for every rank to create its datasets (collective in parallel HDF5).
+    // The surface as rank 0 has it: every rank creates its datasets (collective), rank 0 writes their arrays.
     long sizes[3] = { 0, 0, 0 }; // has one, vertices, cells
-    double mesh_attributes[3] = { 0.0, 0.0, 0.0 };
-    int mesh_dim = owned.dim;
+    SurfaceMesh shape;
+    double attributes[3] = { 0.0, 0.0, 0.0 };
     if ( rank == 0 && surface )
     {
         sizes[0] = 1;
         sizes[1] = surface->numVertices();
         sizes[2] = surface->numCells();
-        mesh_attributes[0] = surface->level;
-        mesh_attributes[1] = surface->spacing;
-        mesh_attributes[2] = surface->radius;
-        mesh_dim = surface->dim;
+        shape.dim = surface->dim;
+        attributes[0] = surface->level;
+        attributes[1] = surface->spacing;
+        attributes[2] = surface->radius;
     }
     MPI_Bcast( sizes, 3, MPI_LONG, 0, comm );
-    MPI_Bcast( mesh_attributes, 3, MPI_DOUBLE, 0, comm );
-    MPI_Bcast( &mesh_dim, 1, MPI_INT, 0, comm );
+    MPI_Bcast( attributes, 3, MPI_DOUBLE, 0, comm );
+    MPI_Bcast( &shape.dim, 1, MPI_INT, 0, comm );
+    shape.level = attributes[0];
+    shape.spacing = attributes[1];
+    shape.radius = attributes[2];
+    FrameSurface frame_surface;
+    if ( sizes[0] )
+        frame_surface = FrameSurface{ rank == 0 ? surface : &shape, static_cast<hsize_t>( sizes[1] ),
+                                      static_cast<hsize_t>( sizes[2] ), rank == 0 };
 
     const std::string tmp = path + ".part";
     const hid_t access = H5Pcreate( H5P_FILE_ACCESS );
@@ -237,34 +211,9 @@ void writeFrameOnRanks( MPI_Comm comm, const std::string& rank0_path, const Host
     try
     {
         check( H5Pset_dxpl_mpio( transfer, H5FD_MPIO_COLLECTIVE ), "setting collective writes" );
-        const hsize_t rows = block.rows, first = block.first_row, count = h.size();
-        writeRows( file, "position", H5T_NATIVE_DOUBLE, h.x.data(), rows, 3, first, count, transfer );
-        writeRows( file, "velocity", H5T_NATIVE_DOUBLE, h.u.data(), rows, 3, first, count, transfer );
-        writeRows( file, "pressure", H5T_NATIVE_DOUBLE, h.p.data(), rows, 1, first, count, transfer );
-        writeRows( file, "number_density", H5T_NATIVE_DOUBLE, h.density.data(), rows, 1, first, count, transfer );
-        writeRows( file, "type", H5T_NATIVE_INT32, h.type.data(), rows, 1, first, count, transfer );
-        writeRows( file, "id", H5T_NATIVE_INT64, h.id.data(), rows, 1, first, count, transfer );
-        writeAttribute( file, "time", H5T_NATIVE_DOUBLE, time );
-        writeAttribute( file, "step", H5T_NATIVE_LONG, step );
-        writeAttribute( file, "dimension", H5T_NATIVE_INT, owned.dim );
-        if ( sizes[0] )
-        {
-            const hid_t group = H5Gcreate2( file, "surface", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT );
-            if ( group < 0 )
-                throw std::runtime_error( "HDF5: cannot create group surface in " + tmp );
-            const hsize_t nv = sizes[1], nc = sizes[2], mine_v = rank == 0 ? nv : 0, mine_c = rank == 0 ? nc : 0;
-            const int nodes = mesh_dim == 3 ? 3 : 2;
-            writeRows( group, "vertices", H5T_NATIVE_DOUBLE, rank == 0 ? surface->vertices.data() : nullptr, nv, 3,
-                       0, mine_v, transfer );
-            writeRows( group, "normals", H5T_NATIVE_DOUBLE, rank == 0 ? surface->normals.data() : nullptr, nv, 3, 0,
-                       mine_v, transfer );
-            writeRows( group, mesh_dim == 3 ? "triangles" : "segments", H5T_NATIVE_INT32,
-                       rank == 0 ? surface->cells.data() : nullptr, nc, nodes, 0, mine_c, transfer );
-            writeAttribute( group, "level", H5T_NATIVE_DOUBLE, mesh_attributes[0] );
-            writeAttribute( group, "spacing", H5T_NATIVE_DOUBLE, mesh_attributes[1] );
-            writeAttribute( group, "radius", H5T_NATIVE_DOUBLE, mesh_attributes[2] );
-            H5Gclose( group );
-        }
+        writeFrameInto( file, transfer, block.particles,
+                        FrameRows{ static_cast<hsize_t>( block.rows ), static_cast<hsize_t>( block.first_row ) }, time,
+                        step, owned.dim, frame_surface );
     }
     catch ( ... )
     {
