@@ -72,6 +72,7 @@ void collide( const ExecutionSpace& space, const double distance, const double w
     const auto offsets = list.offsets;
     const auto neighbors = list.neighbors;
     const double d2 = distance * distance, dw2 = wall_distance * wall_distance, e = restitution;
+    const double reach2 = d2 > dw2 ? d2 : dw2;
     Kokkos::parallel_for(
         "kmps::update::collision", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
@@ -82,7 +83,8 @@ void collide( const ExecutionSpace& space, const double distance, const double w
                     const int j = neighbors( k );
                     const double r[3] = { x( j, 0 ) - x( i, 0 ), x( j, 1 ) - x( i, 1 ), x( j, 2 ) - x( i, 2 ) };
                     const double r2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
-                    if ( r2 >= ( type( j ) == Fluid ? d2 : dw2 ) || r2 == 0.0 )
+                    // The partner's type is read only for the few pairs within the larger distance.
+                    if ( r2 >= reach2 || r2 == 0.0 || r2 >= ( type( j ) == Fluid ? d2 : dw2 ) )
                         continue;
                     const double inv = 1.0 / math::sqrt( r2 );
                     // Normal approach speed (positive when closing).
