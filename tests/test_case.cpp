@@ -53,6 +53,26 @@ TEST( CaseFormat, ResolvedCaseHasShortestNumbers )
     EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( toml, "resolved" ) ), toml );
 }
 
+// A coarse case without probes: the default wall probe, 5 l0 up, would lie above a 3 m tank at l0 = 0.81 m, and the
+// resolved case (which lists the probes) would then be refused (found by the fuzzer).
+TEST( CaseFormat, DefaultProbesStayInsideTheTank )
+{
+    std::ifstream in( cases + "/dam_break_2d_20k.toml" );
+    std::stringstream text;
+    text << in.rdbuf();
+    const std::string coarse = std::regex_replace( text.str(), std::regex( "spacing = \"0.01 m\"" ),
+                                                   "spacing = \"0.81 m\"" );
+    ASSERT_NE( coarse, text.str() );
+    const auto c = kmps::readCaseText( coarse, "coarse.toml" );
+    ASSERT_EQ( c.probes.size(), 2u );
+    EXPECT_EQ( c.probes[1].name, "wall" );
+    EXPECT_EQ( c.probes[1].position[1], 3.0 ); // the tank's top, not 5 l0 = 4.05 m
+    const std::string toml = kmps::resolvedCaseToml( c );
+    EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( toml, "resolved" ) ), toml );
+    // At the case's own spacing the wall probe keeps 5 l0.
+    EXPECT_DOUBLE_EQ( kmps::readCaseText( text.str(), "fine.toml" ).probes[1].position[1], 0.05 );
+}
+
 // The count readCase refuses by is the count generateParticles lays out.
 TEST( CaseFootprint, CountsMatchTheGeneratedParticles )
 {

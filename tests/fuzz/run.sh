@@ -29,5 +29,18 @@ UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 nice -n 19 "$bin" -max_total_ti
   -rss_limit_mb=2048 -max_len=16384 -dict="$top/tests/fuzz/case.dict" -print_final_stats=1 \
   corpus seeds >fuzz.log 2>&1 || status=$?
 grep -E "^#[0-9]+[[:space:]]+(INITED|DONE)|ERROR|SUMMARY|Test unit written|stat::number_of_executed_units|stat::peak_rss_mb" fuzz.log || true
-[ "$status" -eq 0 ] && echo "fuzz: no crash, no hang in $seconds s" || echo "fuzz: FAILED (exit $status), see $out/fuzz.log" >&2
+if [ "$status" -eq 0 ]; then
+  echo "fuzz: no crash, no hang in $seconds s"
+else
+  # What the target said (a refused round trip names the key; a sanitizer names the line) and the reproducer, so
+  # that a CI log alone is enough to reproduce it: tests/fuzz/run.sh builds the binary; run it on that file.
+  grep -v -E "^#[0-9]+|^INFO:|^[[:space:]]+NEW_FUNC|^Dictionary:|^MS:|^base64:|^0x" fuzz.log | head -n 60 >&2 || true
+  for crash in crash-* leak-* timeout-* oom-*; do
+    [ -f "$crash" ] || continue
+    echo "fuzz: reproducer $out/$crash, as base64:" >&2
+    base64 -w 0 "$crash" | head -c 20000 >&2
+    echo >&2
+  done
+  echo "fuzz: FAILED (exit $status), see $out/fuzz.log" >&2
+fi
 exit "$status"

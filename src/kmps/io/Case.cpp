@@ -699,14 +699,15 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     in.reportUnknown();
 
     // Without probes in the file: the paper's two (Fig. 2b), one on the floor under the middle of the first water
-    // block and one on the far wall the front strikes, 5 l0 above the floor; in 3D both on the mid-plane.
+    // block and one on the far wall the front strikes, 5 l0 above the floor (at most the tank's height: the
+    // resolved case lists them, and a point outside the tank is refused); in 3D both on the mid-plane.
     if ( nprobe == 0 && !c.water.empty() && c.l0 > 0.0 )
     {
         const int up = dim - 1;
         Probe floor{ "floor", { 0.0, 0.0, 0.0 } }, wall{ "wall", { 0.0, 0.0, 0.0 } };
         floor.position[0] = 0.5 * ( c.water[0].lo[0] + c.water[0].hi[0] );
         wall.position[0] = c.tank_size[0];
-        wall.position[up] = 5.0 * c.l0;
+        wall.position[up] = std::min( 5.0 * c.l0, c.tank_size[up] );
         if ( dim == 3 )
             floor.position[1] = wall.position[1] = 0.5 * c.tank_size[1];
         c.probes = { floor, wall };
