@@ -410,8 +410,8 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                     Kokkos::View<double*, mem> p( "p", m );
                     Kokkos::deep_copy( p, start );
                     DeflatedCG<exec, mem> cg( 1.0e-12, 5000 );
-                    const SolveInfo info = cg.solve( system.A, system.b, p, cell, dim == 2 ? per_axis * per_axis
-                                                                                           : per_axis * per_axis * per_axis );
+                    const SolveInfo info =
+                        cg.solve( system.A, system.b, p, cell, { per_axis, per_axis, dim == 2 ? 1 : per_axis } );
                     const std::string what = std::to_string( dim ) + "D deflation " + std::to_string( side ) + " l0";
                     EXPECT_TRUE( info.converged ) << what << ": " << info.residual;
                     EXPECT_GT( cg.aggregates(), 4 ) << what;
@@ -419,6 +419,18 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                     EXPECT_GT( info.iterations, 2 ) << what;
                     EXPECT_LT( info.iterations, scg_iterations ) << what;
                     expectSolution( p, what );
+                    // Solved again on the same matrix, the coarse factorization keeps its symbolic part (the pattern
+                    // of E is the same), and the answer is the same to the bit.
+                    const auto first = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), p );
+                    Kokkos::deep_copy( p, start );
+                    EXPECT_EQ( cg.patternsKept(), 0 ) << what;
+                    const SolveInfo again =
+                        cg.solve( system.A, system.b, p, cell, { per_axis, per_axis, dim == 2 ? 1 : per_axis } );
+                    EXPECT_EQ( cg.patternsKept(), 1 ) << what;
+                    EXPECT_EQ( again.iterations, info.iterations ) << what;
+                    const auto second = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), p );
+                    for ( int i = 0; i < m; ++i )
+                        ASSERT_EQ( second( i ), first( i ) ) << what << ", row " << i;
                 }
 
 #ifdef KMPS_HAVE_HYPRE

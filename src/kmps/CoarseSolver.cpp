@@ -1,5 +1,6 @@
 #include <kmps/CoarseSolver.hpp>
 
+#include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 
@@ -10,10 +11,12 @@ namespace kmps
 
 struct CoarseSolver::Impl
 {
+    // E's rows in CRS are the columns of its transpose in Eigen's (column-major) storage: the upper triangle of
+    // that matrix is E's lower one, summed as given.
     Eigen::SparseMatrix<double> E;
-    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt;
-    std::vector<Eigen::Triplet<double>> triplets;
-    std::vector<int> outer, inner; // the pattern analysed last (ordering and symbolic factorization kept for it)
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::NaturalOrdering<int>> ldlt;
+    bool analysed = false;
+    int kept = 0;
     mutable Eigen::VectorXd rhs, solution;
 };
 
@@ -25,30 +28,28 @@ CoarseSolver::~CoarseSolver() = default;
 CoarseSolver::CoarseSolver( CoarseSolver&& ) noexcept = default;
 CoarseSolver& CoarseSolver::operator=( CoarseSolver&& ) noexcept = default;
 
-bool CoarseSolver::factor( const int k, const std::vector<int>& rows, const std::vector<int>& columns,
+bool CoarseSolver::factor( const int k, const std::vector<int>& start, const std::vector<int>& columns,
                            const std::vector<double>& values )
 {
     Impl& m = *_impl;
-    m.triplets.clear();
-    m.triplets.reserve( values.size() );
-    for ( std::size_t e = 0; e < values.size(); ++e )
-        m.triplets.emplace_back( rows[e], columns[e], values[e] );
-    m.E.resize( k, k );
-    m.E.setFromTriplets( m.triplets.begin(), m.triplets.end() );
-    // The fill-reducing ordering and the symbolic factorization depend on the pattern only: kept while it stays
-    // the same from solve to solve (the aggregates are fixed cells; their coupling changes rarely).
-    m.E.makeCompressed();
-    const int* outer = m.E.outerIndexPtr();
-    const int* inner = m.E.innerIndexPtr();
-    const int nnz = static_cast<int>( m.E.nonZeros() );
-    const bool same = static_cast<int>( m.outer.size() ) == k + 1 && static_cast<int>( m.inner.size() ) == nnz &&
-                      std::equal( outer, outer + k + 1, m.outer.begin() ) &&
-                      std::equal( inner, inner + nnz, m.inner.begin() );
+    const int nnz = start[k];
+    const bool same = m.analysed && m.E.rows() == k && m.E.nonZeros() == nnz &&
+                      std::equal( start.begin(), start.begin() + k + 1, m.E.outerIndexPtr() ) &&
+                      std::equal( columns.begin(), columns.begin() + nnz, m.E.innerIndexPtr() );
     if ( !same )
     {
+        m.E.resize( k, k );
+        m.E.resizeNonZeros( nnz );
+        std::copy( start.begin(), start.begin() + k + 1, m.E.outerIndexPtr() );
+        std::copy( columns.begin(), columns.begin() + nnz, m.E.innerIndexPtr() );
+    }
+    std::copy( values.begin(), values.begin() + nnz, m.E.valuePtr() );
+    if ( same )
+        ++m.kept;
+    else
+    {
         m.ldlt.analyzePattern( m.E );
-        m.outer.assign( outer, outer + k + 1 );
-        m.inner.assign( inner, inner + nnz );
+        m.analysed = true;
     }
     m.ldlt.factorize( m.E );
     m.rhs.resize( k );
@@ -60,6 +61,8 @@ bool CoarseSolver::factor( const int k, const std::vector<int>& rows, const std:
             return false;
     return true;
 }
+
+int CoarseSolver::patternsKept() const { return _impl->kept; }
 
 void CoarseSolver::solve( const double* c, double* e ) const
 {

@@ -12,11 +12,21 @@
 // CG's work: Z^T (A p) (a sum per aggregate), one coarse solve (CoarseSolver: Eigen's sparse LDL^T, factored once
 // per solve) and A Z e (a few entries per row).
 //
+// E is built row by row, in CRS, with the pattern of the grid rather than of the coupling: aggregate a's row holds
+// every occupied cell within `reach` cells of a's on each axis (the largest such offset of a pair of rows that A
+// couples, is 1 where the aggregates are wider than the pressure radius), zeros included. Aggregates are numbered
+// in cell order, so the pattern, and with it the fill-reducing ordering and the symbolic factorization, stays the
+// same from step to step while no cell is emptied or filled (the coupling itself changes every step somewhere).
+// Sums run over the rows in their order: the same bits on any thread count.
+//
 // CPU backends only (the coarse solve is host code): the whole solve is one kernel of one team, as the
 // single-launch scaled CG, with its product A p by slices of 8 rows.
 #include <kmps/CoarseSolver.hpp>
 #include <kmps/ScaledCG.hpp>
 
+#include <algorithm>
+#include <array>
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -24,6 +34,14 @@
 
 namespace kmps
 {
+
+// The fixed grid of the aggregates: cells per axis (1 on the axes a 2D case lacks); cell (x, y, z) has the id
+// (z ny + y) nx + x.
+struct AggregateGrid
+{
+    int nx = 1, ny = 1, nz = 1;
+    int cells() const { return nx * ny * nz; }
+};
 
 template <class ExecutionSpace, class MemorySpace>
 class DeflatedCG
@@ -46,10 +64,13 @@ class DeflatedCG
     // The number of aggregates of the last solve.
     int aggregates() const { return _k; }
 
-    // Solves A x = b from the initial guess in x. cell_of_row(i): row i's cell of the coarse grid, in [0, cells).
+    // How often the last solves kept E's ordering and symbolic factorization (its pattern unchanged).
+    int patternsKept() const { return _coarse.patternsKept(); }
+
+    // Solves A x = b from the initial guess in x. cell_of_row(i): row i's cell of the grid, in [0, grid.cells()).
     // A's first entry in each row is its diagonal.
     SolveInfo solve( const matrix& A, const vector& b, const vector& x, const Kokkos::View<int*, MemorySpace>& cell_of_row,
-                     const int cells )
+                     const AggregateGrid& grid )
     {
         ScopedRegion region( "kmps::ppe::solve" );
         SolveInfo info;
@@ -65,26 +86,34 @@ class DeflatedCG
                      q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
         const auto agg = Kokkos::subview( _agg, range );
 
-        // Aggregates: the coarse cells that hold a row, numbered in the order of their first row.
+        // Aggregates: the cells that hold a row, first numbered in cell order, with their cell coordinates.
         space.fence();
+        const int cells = grid.cells();
         _id_of_cell.assign( cells, -1 );
-        int k = 0;
         for ( int i = 0; i < n; ++i )
-        {
-            int& id = _id_of_cell[cell_of_row( i )];
-            if ( id < 0 )
-                id = k++;
-            agg( i ) = id;
-        }
+            _id_of_cell[cell_of_row( i )] = 0;
+        int k = 0;
+        _agg_cell.clear();
+        for ( int cell = 0; cell < cells; ++cell )
+            if ( _id_of_cell[cell] == 0 )
+            {
+                _id_of_cell[cell] = k++;
+                _agg_cell.push_back( { cell % grid.nx, ( cell / grid.nx ) % grid.ny, cell / ( grid.nx * grid.ny ) } );
+            }
         _k = k;
+        for ( int i = 0; i < n; ++i )
+            agg( i ) = _id_of_cell[cell_of_row( i )];
 
         // A Z: row i's entries summed per aggregate of their column (at most the row's length of them, kept at
-        // the row's own offsets).
+        // the row's own offsets); `reach`, the largest offset on an axis between the cells of two coupled aggregates.
         const auto az_count = _az_count;
         const auto az_columns = _az_columns;
         const auto az_values = _az_values;
-        Kokkos::parallel_for(
-            "kmps::ppe::deflation::AZ", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), [=]( const int i ) {
+        const std::array<int, 3>* const agg_cell = _agg_cell.data();
+        int reach = 0;
+        Kokkos::parallel_reduce(
+            "kmps::ppe::deflation::AZ", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i, int& far ) {
                 const int begin = row_map( i );
                 int count = 0;
                 for ( int e = begin; e < row_map( i + 1 ); ++e )
@@ -102,20 +131,106 @@ class DeflatedCG
                     az_values( begin + slot ) += values( e );
                 }
                 az_count( i ) = count;
+                const auto& mine = agg_cell[agg( i )];
+                for ( int e = begin; e < begin + count; ++e )
+                {
+                    const auto& other = agg_cell[az_columns( e )];
+                    for ( int d = 0; d < 3; ++d )
+                    {
+                        const int offset = other[d] > mine[d] ? other[d] - mine[d] : mine[d] - other[d];
+                        far = offset > far ? offset : far;
+                    }
+                }
+            },
+            Kokkos::Max<int>( reach ) );
+        // The aggregates renumbered by nested dissection of their cells (CoarseSolver factors E in that order), and
+        // each one's rows in their order (_agg_rows from _agg_start[a]).
+        renumberByDissection( reach );
+        const int* const renumber = _renumber.data();
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::renumber", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), [=]( const int i ) {
+                agg( i ) = renumber[agg( i )];
+                for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
+                    az_columns( e ) = renumber[az_columns( e )];
             } );
         space.fence();
-        // E = Z^T (A Z), factored.
-        _e_rows.clear();
-        _e_columns.clear();
-        _e_values.clear();
+        _agg_start.assign( k + 1, 0 );
         for ( int i = 0; i < n; ++i )
-            for ( int s = 0; s < az_count( i ); ++s )
-            {
-                _e_rows.push_back( agg( i ) );
-                _e_columns.push_back( az_columns( row_map( i ) + s ) );
-                _e_values.push_back( az_values( row_map( i ) + s ) );
-            }
-        if ( k > 0 && !_coarse.factor( k, _e_rows, _e_columns, _e_values ) )
+            ++_agg_start[agg( i ) + 1];
+        for ( int a = 0; a < k; ++a )
+            _agg_start[a + 1] += _agg_start[a];
+        _agg_rows.resize( n );
+        _agg_fill.assign( _agg_start.begin(), _agg_start.end() - 1 );
+        for ( int i = 0; i < n; ++i )
+            _agg_rows[_agg_fill[agg( i )]++] = i;
+
+        // E = Z^T (A Z) in CRS, row a: the occupied cells within `reach` of a's on each axis, in aggregate order,
+        // each the sum over a's rows, in their order, of their A Z entries in that column.
+        _e_start.resize( k + 1 );
+        const int* const id_of_cell = _id_of_cell.data();
+        int* const e_start = _e_start.data();
+        const AggregateGrid g = grid;
+        const std::array<int, 3>* const cell_of_agg = _agg_cell.data(); // renumbered
+        auto eachNeighbor = [=]( const int a, auto&& visit ) {
+            const auto& c = cell_of_agg[a];
+            for ( int z = c[2] - reach; z <= c[2] + reach; ++z )
+                for ( int y = c[1] - reach; y <= c[1] + reach; ++y )
+                    for ( int x = c[0] - reach; x <= c[0] + reach; ++x )
+                        if ( x >= 0 && x < g.nx && y >= 0 && y < g.ny && z >= 0 && z < g.nz )
+                            if ( const int b = id_of_cell[( z * g.ny + y ) * g.nx + x]; b >= 0 )
+                                visit( b );
+        };
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::E_count", Kokkos::RangePolicy<ExecutionSpace>( space, 0, k ), [=]( const int a ) {
+                int count = 0;
+                eachNeighbor( a, [&]( int ) { ++count; } );
+                e_start[a + 1] = count;
+            } );
+        space.fence();
+        e_start[0] = 0;
+        for ( int a = 0; a < k; ++a )
+            e_start[a + 1] += e_start[a];
+        _e_columns.resize( e_start[k] );
+        _e_values.resize( e_start[k] );
+        int* const e_columns = _e_columns.data();
+        double* const e_values = _e_values.data();
+        const int* const agg_start = _agg_start.data();
+        const int* const agg_rows = _agg_rows.data();
+        Kokkos::parallel_for(
+            "kmps::ppe::deflation::E", Kokkos::RangePolicy<ExecutionSpace>( space, 0, k ), [=]( const int a ) {
+                int* const columns = e_columns + e_start[a];
+                double* const sums = e_values + e_start[a];
+                const int length = e_start[a + 1] - e_start[a];
+                int at = 0;
+                eachNeighbor( a, [&]( const int b ) {
+                    int slot = at++; // insertion into the columns in order
+                    for ( ; slot > 0 && columns[slot - 1] > b; --slot )
+                        columns[slot] = columns[slot - 1];
+                    columns[slot] = b;
+                } );
+                for ( int u = 0; u < length; ++u )
+                    sums[u] = 0.0;
+                for ( int u = agg_start[a]; u < agg_start[a + 1]; ++u )
+                {
+                    const int i = agg_rows[u];
+                    for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
+                    {
+                        const int b = az_columns( e );
+                        int lo = 0, hi = length - 1; // the columns are in order; b is among them (within reach)
+                        while ( lo < hi )
+                        {
+                            const int mid = ( lo + hi ) / 2;
+                            if ( columns[mid] < b )
+                                lo = mid + 1;
+                            else
+                                hi = mid;
+                        }
+                        sums[lo] += az_values( e );
+                    }
+                }
+            } );
+        space.fence();
+        if ( k > 0 && !_coarse.factor( k, _e_start, _e_columns, _e_values ) )
         {
             info.residual = std::numeric_limits<double>::quiet_NaN(); // reported as a failed solve
             return info;
@@ -197,6 +312,80 @@ class DeflatedCG
     }
 
   private:
+    // Nested dissection of the aggregates' cells (George 1973): the cells are split across the longer axis of their
+    // box by a slab `reach` cells thick, which no coupling crosses; the two halves are numbered first, each in the
+    // same way, then the slab. Factored in that order, E keeps the fill of L near the least a grid allows, without
+    // a graph ordering per step (which the coupling, changing somewhere every step, would otherwise ask for).
+    // Sets _renumber (cell-order id -> new id), _agg_cell and _id_of_cell in the new numbering.
+    void renumberByDissection( const int reach )
+    {
+        const int k = _k;
+        _order.resize( k );
+        for ( int a = 0; a < k; ++a )
+            _order[a] = a;
+        _scratch.resize( k );
+        _renumber.resize( k );
+        int placed = 0;
+        struct Part
+        {
+            int first, last; // [first, last) of _order, in cell order
+            bool slab;       // a slab: numbered as it is
+        };
+        std::vector<Part> todo{ { 0, k, false } }; // a stack: the part on top is numbered (or split) next
+        while ( !todo.empty() )
+        {
+            const Part part = todo.back();
+            todo.pop_back();
+            int axis = -1, cut = 0;
+            if ( !part.slab && part.last - part.first > 8 )
+            {
+                int lo[3] = { INT_MAX, INT_MAX, INT_MAX }, hi[3] = { INT_MIN, INT_MIN, INT_MIN };
+                for ( int u = part.first; u < part.last; ++u )
+                    for ( int d = 0; d < 3; ++d )
+                    {
+                        lo[d] = std::min( lo[d], _agg_cell[_order[u]][d] );
+                        hi[d] = std::max( hi[d], _agg_cell[_order[u]][d] );
+                    }
+                for ( int d = 0; d < 3; ++d ) // an axis long enough for a slab with cells on both sides
+                    if ( hi[d] - lo[d] >= reach + 1 && ( axis < 0 || hi[d] - lo[d] > hi[axis] - lo[axis] ) )
+                        axis = d;
+                if ( axis >= 0 )
+                    cut = lo[axis] + ( hi[axis] - lo[axis] + 1 - reach ) / 2; // the slab: [cut, cut + reach)
+            }
+            if ( axis < 0 )
+            {
+                for ( int u = part.first; u < part.last; ++u )
+                    _renumber[_order[u]] = placed++;
+                continue;
+            }
+            // A stable partition into: below the slab, above it, the slab.
+            int below = 0, above = 0;
+            for ( int u = part.first; u < part.last; ++u )
+            {
+                const int c = _agg_cell[_order[u]][axis];
+                below += c < cut;
+                above += c >= cut + reach;
+            }
+            int at[3] = { part.first, part.first + below, part.first + below + above };
+            for ( int u = part.first; u < part.last; ++u )
+            {
+                const int c = _agg_cell[_order[u]][axis];
+                _scratch[at[c < cut ? 0 : c >= cut + reach ? 1 : 2]++] = _order[u];
+            }
+            std::copy( _scratch.begin() + part.first, _scratch.begin() + part.last, _order.begin() + part.first );
+            todo.push_back( { part.first + below + above, part.last, true } );
+            todo.push_back( { part.first + below, part.first + below + above, false } );
+            todo.push_back( { part.first, part.first + below, false } );
+        }
+        _agg_cell_next.resize( k );
+        for ( int a = 0; a < k; ++a )
+            _agg_cell_next[_renumber[a]] = _agg_cell[a];
+        std::swap( _agg_cell, _agg_cell_next );
+        for ( int& id : _id_of_cell )
+            if ( id >= 0 )
+                id = _renumber[id];
+    }
+
     // _e = E^-1 Z^T v.
     void coarseSolve( const ExecutionSpace& space, const int n, const vector& v )
     {
@@ -346,7 +535,9 @@ class DeflatedCG
     vector _r, _p, _q, _dinv;
     Kokkos::View<int*, MemorySpace> _agg, _az_count, _az_columns;
     Kokkos::View<double*, MemorySpace> _az_values;
-    std::vector<int> _id_of_cell, _e_rows, _e_columns;
+    std::vector<int> _id_of_cell, _agg_start, _agg_fill, _agg_rows, _e_start, _e_columns;
+    std::vector<int> _order, _scratch, _renumber;
+    std::vector<std::array<int, 3>> _agg_cell, _agg_cell_next;
     std::vector<double> _e_values, _c, _e, _partial;
     CoarseSolver _coarse;
     int _k = 0;

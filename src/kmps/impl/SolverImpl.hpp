@@ -613,6 +613,7 @@ class Solver : public SolverBase
         for ( int d = 0; d < dim; ++d )
             cells_per_axis[d] = static_cast<int>( std::floor( ( box.hi[d] - box.lo[d] ) / side ) ) + 1;
         const int nx = cells_per_axis[0], ny = cells_per_axis[1], nz = cells_per_axis[2];
+        const AggregateGrid grid{ nx, ny, nz };
         const int unknowns = system.unknowns;
         if ( static_cast<int>( _cell_of_row.extent( 0 ) ) < unknowns )
             _cell_of_row = Kokkos::View<int*, memory>(
@@ -638,7 +639,7 @@ class Solver : public SolverBase
                 cell_of_row( r ) = ( cz * ny + cy ) * nx + cx;
             } );
         return _deflated.solve( system.A, system.b, x, Kokkos::subview( _cell_of_row, Kokkos::make_pair( 0, unknowns ) ),
-                                nx * ny * nz );
+                                grid );
     }
 
     // The PPE by hypre's AMG-preconditioned CG, on the host (no copy on CPU backends).
