@@ -114,12 +114,22 @@ class DeflatedCG
         Kokkos::parallel_reduce(
             "kmps::ppe::deflation::AZ", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             [=]( const int i, int& far ) {
+                // Slot 0 is the row's own aggregate (its diagonal's), which most entries share: summed in a
+                // register, the others where they are kept. Each sum in the row's order.
                 const int begin = row_map( i );
-                int count = 0;
+                const int own = agg( i );
+                double own_sum = 0.0;
+                az_columns( begin ) = own;
+                int count = 1;
                 for ( int e = begin; e < row_map( i + 1 ); ++e )
                 {
                     const int a = agg( entries( e ) );
-                    int slot = 0;
+                    if ( a == own )
+                    {
+                        own_sum += values( e );
+                        continue;
+                    }
+                    int slot = 1;
                     while ( slot < count && az_columns( begin + slot ) != a )
                         ++slot;
                     if ( slot == count )
@@ -130,6 +140,7 @@ class DeflatedCG
                     }
                     az_values( begin + slot ) += values( e );
                 }
+                az_values( begin ) = own_sum;
                 az_count( i ) = count;
                 const auto& mine = agg_cell[agg( i )];
                 for ( int e = begin; e < begin + count; ++e )
