@@ -5,6 +5,7 @@
 #include <kmps/Operators.hpp>
 #include <kmps/PressurePoisson.hpp>
 #include <kmps/HyprePCG.hpp>
+#include <kmps/CoarseSolver.hpp>
 #include <kmps/DeflatedCG.hpp>
 #include <kmps/ScaledCG.hpp>
 #include <kmps/SsorCG.hpp>
@@ -29,6 +30,56 @@ TEST( Source, ImprovedWithBetaGammaOneIsStandardExactly )
     {
         const double ns = u( rng ) * n0, nk = u( rng ) * n0, np = u( rng ) * n0, dt = 1.0e-4 * u( rng );
         EXPECT_EQ( improvedSource( ns, nk, np, n0, 1.0, 1.0, dt ), standardSource( ns, n0, dt ) );
+    }
+}
+
+// The coarse solve by parts (DeflatedCG's iterations): two uncoupled parts, {0, 1, 2} and {3, 4}, and the slab
+// {5, 6} between them (a chain 0-1-2-5-6-3-4, numbered as nested dissection numbers it), solved part by part
+// equals Eigen's solve of the same factorization.
+TEST( CoarseSolve, ByPartsEqualsEigen )
+{
+    const int k = 7;
+    const std::vector<std::pair<int, int>> edges{ { 0, 1 }, { 1, 2 }, { 2, 5 }, { 5, 6 }, { 6, 3 }, { 3, 4 } };
+    std::vector<std::vector<std::pair<int, double>>> rows( k );
+    for ( int a = 0; a < k; ++a )
+        rows[a].push_back( { a, 4.0 + 0.5 * a } );
+    for ( const auto& [a, b] : edges )
+    {
+        rows[a].push_back( { b, -1.0 - 0.1 * ( a + b ) } );
+        rows[b].push_back( { a, -1.0 - 0.1 * ( a + b ) } );
+    }
+    std::vector<int> start{ 0 }, columns;
+    std::vector<double> values;
+    for ( auto& row : rows )
+    {
+        std::sort( row.begin(), row.end() );
+        for ( const auto& [column, value] : row )
+        {
+            columns.push_back( column );
+            values.push_back( value );
+        }
+        start.push_back( static_cast<int>( columns.size() ) );
+    }
+    CoarseSolver coarse;
+    ASSERT_TRUE( coarse.factor( k, start, columns, values ) );
+    const CoarseFactor f = coarse.factorization();
+    ASSERT_EQ( f.k, k );
+    const int split[2] = { 3, 5 };
+    const std::vector<double> c{ 1.0, -2.0, 0.5, 3.0, -1.0, 2.0, 0.25 };
+    std::vector<double> eigen( k ), parts = c, slab0( 2 ), slab1( 2 );
+    coarse.solve( c.data(), eigen.data() );
+    coarseForwardPart( f, split, 1, parts.data(), slab1.data() ); // the parts in either order
+    coarseForwardPart( f, split, 0, parts.data(), slab0.data() );
+    coarseSlab( f, split, parts.data(), slab0.data(), slab1.data() );
+    coarseBackwardPart( f, split, 1, parts.data() );
+    coarseBackwardPart( f, split, 0, parts.data() );
+    for ( int a = 0; a < k; ++a )
+    {
+        EXPECT_NEAR( parts[a], eigen[a], 1.0e-14 * std::abs( eigen[a] ) + 1.0e-15 ) << a;
+        double Ae = 0.0; // and it solves E e = c
+        for ( int p = start[a]; p < start[a + 1]; ++p )
+            Ae += values[p] * parts[columns[p]];
+        EXPECT_NEAR( Ae, c[a], 1.0e-13 ) << a;
     }
 }
 

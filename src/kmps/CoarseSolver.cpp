@@ -17,6 +17,7 @@ struct CoarseSolver::Impl
     Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>, Eigen::Upper, Eigen::NaturalOrdering<int>> ldlt;
     bool analysed = false;
     int kept = 0;
+    Eigen::VectorXd diag; // D of the last factorization (vectorD() returns a copy)
     mutable Eigen::VectorXd rhs, solution;
 };
 
@@ -56,10 +57,24 @@ bool CoarseSolver::factor( const int k, const std::vector<int>& start, const std
     m.solution.resize( k );
     if ( m.ldlt.info() != Eigen::Success )
         return false;
+    m.diag = m.ldlt.vectorD();
     for ( int a = 0; a < k; ++a )
-        if ( !( m.ldlt.vectorD()( a ) > 0.0 ) )
+        if ( !( m.diag( a ) > 0.0 ) )
             return false;
     return true;
+}
+
+CoarseFactor CoarseSolver::factorization() const
+{
+    const Impl& m = *_impl;
+    const auto& L = m.ldlt.matrixL().nestedExpression(); // compressed, by columns, the diagonal (1) not stored
+    CoarseFactor f;
+    f.k = static_cast<int>( L.cols() );
+    f.start = L.outerIndexPtr();
+    f.rows = L.innerIndexPtr();
+    f.values = L.valuePtr();
+    f.diag = m.diag.data();
+    return f;
 }
 
 int CoarseSolver::patternsKept() const { return _impl->kept; }

@@ -246,11 +246,11 @@ class DeflatedCG
             info.residual = std::numeric_limits<double>::quiet_NaN(); // reported as a failed solve
             return info;
         }
-        if ( static_cast<int>( _c.size() ) < k )
-        {
-            _c.resize( k + k / 4 );
+        if ( static_cast<int>( _e.size() ) < k )
             _e.resize( k + k / 4 );
-        }
+        _factor = _coarse.factorization();
+        _slab0.resize( k - _split[1] );
+        _slab1.resize( k - _split[1] );
         info.setup_seconds = setup_timer.seconds();
 
         // r = b - A x; D^-1; b.b.
@@ -360,9 +360,30 @@ class DeflatedCG
                 for ( int d = 0; d < 3; ++d ) // an axis long enough for a slab with cells on both sides
                     if ( hi[d] - lo[d] >= reach + 1 && ( axis < 0 || hi[d] - lo[d] > hi[axis] - lo[axis] ) )
                         axis = d;
-                if ( axis >= 0 )
-                    cut = lo[axis] + ( hi[axis] - lo[axis] + 1 - reach ) / 2; // the slab: [cut, cut + reach)
+                if ( axis >= 0 ) // the slab [cut, cut + reach): the one leaving the two sides the most even
+                {
+                    _histogram.assign( hi[axis] - lo[axis] + 1, 0 );
+                    for ( int u = part.first; u < part.last; ++u )
+                        ++_histogram[_agg_cell[_order[u]][axis] - lo[axis]];
+                    int best = -1, below = 0, total = part.last - part.first;
+                    for ( int c = lo[axis] + 1; c + reach <= hi[axis]; ++c )
+                    {
+                        below += _histogram[c - 1 - lo[axis]];
+                        int slab = 0;
+                        for ( int w = 0; w < reach; ++w )
+                            slab += _histogram[c + w - lo[axis]];
+                        const int above = total - below - slab;
+                        const int uneven = below > above ? below - above : above - below;
+                        if ( best < 0 || uneven < best )
+                        {
+                            best = uneven;
+                            cut = c;
+                        }
+                    }
+                }
             }
+            if ( part.first == 0 && part.last == k && !part.slab )
+                _split[0] = _split[1] = k; // no split: all of E in part 0
             if ( axis < 0 )
             {
                 for ( int u = part.first; u < part.last; ++u )
@@ -384,6 +405,11 @@ class DeflatedCG
                 _scratch[at[c < cut ? 0 : c >= cut + reach ? 1 : 2]++] = _order[u];
             }
             std::copy( _scratch.begin() + part.first, _scratch.begin() + part.last, _order.begin() + part.first );
+            if ( part.first == 0 && part.last == k && !part.slab )
+            {
+                _split[0] = below;
+                _split[1] = below + above;
+            }
             todo.push_back( { part.first + below + above, part.last, true } );
             todo.push_back( { part.first + below, part.first + below + above, false } );
             todo.push_back( { part.first, part.first + below, false } );
@@ -397,15 +423,18 @@ class DeflatedCG
                 id = _renumber[id];
     }
 
-    // _e = E^-1 Z^T v.
+    // _e = E^-1 Z^T v (the same arithmetic as the iterations' solve by parts).
     void coarseSolve( const ExecutionSpace& space, const int n, const vector& v )
     {
         space.fence();
-        std::fill( _c.begin(), _c.begin() + _k, 0.0 );
+        std::fill( _e.begin(), _e.begin() + _k, 0.0 );
         for ( int i = 0; i < n; ++i )
-            _c[_agg( i )] += v( i );
-        if ( _k > 0 )
-            _coarse.solve( _c.data(), _e.data() );
+            _e[_agg( i )] += v( i );
+        coarseForwardPart( _factor, _split, 0, _e.data(), _slab0.data() );
+        coarseForwardPart( _factor, _split, 1, _e.data(), _slab1.data() );
+        coarseSlab( _factor, _split, _e.data(), _slab0.data(), _slab1.data() );
+        coarseBackwardPart( _factor, _split, 0, _e.data() );
+        coarseBackwardPart( _factor, _split, 1, _e.data() );
     }
 
     // The iterations, one kernel: one team of every thread; thread t takes the rows (and slices) of part t.
@@ -430,9 +459,11 @@ class DeflatedCG
         if ( static_cast<int>( _partial.size() ) < team_size * k )
             _partial.resize( team_size * k + k );
         double* const partial = _partial.data();
-        double* const c = _c.data();
         double* const e_coarse = _e.data();
-        const CoarseSolver* const coarse = &_coarse;
+        const CoarseFactor factor = _factor;
+        const int split[2] = { _split[0], _split[1] };
+        double* const slab0 = _slab0.data();
+        double* const slab1 = _slab1.data();
         const double tolerance = _tolerance;
         const int max_iterations = _max_iterations;
         int iterations = 0;
@@ -456,16 +487,28 @@ class DeflatedCG
                 for ( int i = first; i < last; ++i )
                     mine[agg( i )] += q( i );
                 team.team_barrier();
-                // c = Z^T A p over the parts in their order; e = E^-1 c.
+                // c = Z^T A p over the parts in their order, into e; e = E^-1 c by its two parts (threads 0 and
+                // 1, or thread 0 alone), then its slab (thread 0).
                 Kokkos::parallel_for( Kokkos::TeamThreadRange( team, k ), [&]( const int a ) {
                     double s = 0.0;
                     for ( int u = 0; u < nt; ++u )
                         s += partial[u * k + a];
-                    c[a] = s;
+                    e_coarse[a] = s;
                 } );
                 team.team_barrier();
-                if ( t == 0 && k > 0 )
-                    coarse->solve( c, e_coarse );
+                const int second = nt > 1 ? 1 : 0;
+                if ( t == 0 )
+                    coarseForwardPart( factor, split, 0, e_coarse, slab0 );
+                if ( t == second )
+                    coarseForwardPart( factor, split, 1, e_coarse, slab1 );
+                team.team_barrier();
+                if ( t == 0 )
+                    coarseSlab( factor, split, e_coarse, slab0, slab1 );
+                team.team_barrier();
+                if ( t == 0 )
+                    coarseBackwardPart( factor, split, 0, e_coarse );
+                if ( t == second )
+                    coarseBackwardPart( factor, split, 1, e_coarse );
                 team.team_barrier();
                 // w = P A p = q - A Z e, kept in q; p.w.
                 double pw = 0.0;
@@ -547,9 +590,11 @@ class DeflatedCG
     Kokkos::View<int*, MemorySpace> _agg, _az_count, _az_columns;
     Kokkos::View<double*, MemorySpace> _az_values;
     std::vector<int> _id_of_cell, _agg_start, _agg_fill, _agg_rows, _e_start, _e_columns;
-    std::vector<int> _order, _scratch, _renumber;
+    std::vector<int> _order, _scratch, _renumber, _histogram;
     std::vector<std::array<int, 3>> _agg_cell, _agg_cell_next;
-    std::vector<double> _e_values, _c, _e, _partial;
+    std::vector<double> _e_values, _e, _partial, _slab0, _slab1;
+    CoarseFactor _factor;
+    int _split[2] = { 0, 0 }; // E's two uncoupled parts, [0, _split[0]) and [_split[0], _split[1]); then its slab
     CoarseSolver _coarse;
     int _k = 0;
 };
