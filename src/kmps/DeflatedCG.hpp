@@ -10,14 +10,16 @@
 // Tang et al. 2009), and x = Z E^-1 Z^T b + P^T x^. Its residual P (b - A x^) is b - A x of that final x, so it
 // stops on ||b - A x|| / ||b||, the scaled CG's own criterion: equal accuracy. Per iteration, besides the scaled
 // CG's work: Z^T (A p) (a sum per aggregate), one coarse solve (CoarseSolver: Eigen's sparse LDL^T, factored once
-// per solve) and A Z e (a few entries per row).
+// per solve, solved by its two halves on two threads) and A Z e (a few entries per row).
 //
 // E is built row by row, in CRS, with the pattern of the grid rather than of the coupling: aggregate a's row holds
 // every occupied cell within `reach` cells of a's on each axis (the largest such offset of a pair of rows that A
-// couples, is 1 where the aggregates are wider than the pressure radius), zeros included. Aggregates are numbered
-// in cell order, so the pattern, and with it the fill-reducing ordering and the symbolic factorization, stays the
-// same from step to step while no cell is emptied or filled (the coupling itself changes every step somewhere).
-// Sums run over the rows in their order: the same bits on any thread count.
+// couples, is 1 where the aggregates are wider than the pressure radius), zeros included; E's sums run over the
+// rows in their order, so E is the same on any thread count. The aggregates are numbered by nested dissection of
+// their cells (renumberByDissection) and E is factored in that order: no graph ordering per step (the coupling
+// changes somewhere every step, and once the water splashes so does the set of occupied cells). The first cut's
+// slab is crossed by no coupling, so L has no entry between the two halves it leaves: what the solve by parts
+// relies on (CoarseSolver.hpp).
 //
 // CPU backends only (the coarse solve is host code): the whole solve is one kernel of one team, as the
 // single-launch scaled CG, with its product A p by slices of 8 rows.
