@@ -20,6 +20,7 @@ void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokko
     const auto neighbors = list.neighbors;
     const WeightKind kind = op.weight;
     const double re = op.re;
+    const int dim = op.dim;
     if ( weights.extent( 0 ) > 0 )
     {
         const double re2 = re * re;
@@ -27,7 +28,7 @@ void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokko
             "kmps::density::number_density_weights", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             KOKKOS_LAMBDA( const int i ) {
                 double sum = 0.0;
-                forEachWeightedEntry( kind, re, offsets, neighbors, x, i,
+                forEachWeightedEntry( kind, re, dim, offsets, neighbors, x, i,
                                       [&]( const int k, const int, const double*, const double r2, const double w ) {
                                           sum += w;
                                           weights( k ) = r2 < re2 ? w : -1.0;
@@ -40,7 +41,7 @@ void numberDensity( const ExecutionSpace& space, const Operator& op, const Kokko
         "kmps::density::number_density", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
         KOKKOS_LAMBDA( const int i ) {
             double sum = 0.0;
-            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+            forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                      [&]( const int, const double*, const double, const double w ) { sum += w; } );
             density( i ) = sum;
         } );

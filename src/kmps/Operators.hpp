@@ -8,6 +8,92 @@
 namespace kmps
 {
 
+// One row of the paper's gradient (Eq. 5, phi_hat the local minimum) at the weights numberDensity kept: see
+// gradient(). In 2D (Dim = 2) the z coordinates, zero everywhere, are not read.
+template <int Dim, class Offsets, class Neighbors, class Positions, class Types, class Field, class Kept, class Grad>
+KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neighbors& neighbors, const Positions& x,
+                                              const Types& type, const Field& phi, const Kept& kept,
+                                              const double coef, const Grad& grad, const int i )
+{
+    const int begin = offsets( i ), end = offsets( i + 1 );
+    constexpr double none = 1.7976931348623157e308; // the largest double: never below phi_hat
+    const double xi = x( i, 0 ), yi = x( i, 1 ), zi = Dim == 3 ? x( i, 2 ) : 0.0;
+    double phi_hat = phi( i );
+    double g0 = 0.0, g1 = 0.0, g2 = 0.0;
+#if defined( __CUDA_ARCH__ )
+    for ( int k = begin; k < end; ++k )
+    {
+        const int j = neighbors( k );
+        phi_hat = kept( k ) >= 0.0 && type( j ) != Dummy && phi( j ) < phi_hat ? phi( j ) : phi_hat;
+    }
+    for ( int k = begin; k < end; ++k )
+    {
+        const int j = neighbors( k );
+        const double dx = x( j, 0 ) - xi, dy = x( j, 1 ) - yi, dz = Dim == 3 ? x( j, 2 ) - zi : 0.0;
+        const double r2 = Dim == 3 ? dx * dx + dy * dy + dz * dz : dx * dx + dy * dy;
+        const double w = kept( k );
+        const double wk = w > 0.0 && type( j ) != Dummy ? w : 0.0;
+        const double f = ( phi( j ) - phi_hat ) * wk / ( r2 > 0.0 ? r2 : 1.0 );
+        g0 += f * dx;
+        g1 += f * dy;
+        g2 += f * dz;
+    }
+#else
+    // In chunks: each pair's term in a loop of its own (no branch, no sum: vectorized, through the arrays' data
+    // pointers, which the compiler then keeps in registers), then the sums in list order. 1.8 times faster than
+    // the general loop below on the 20k case after the impact (the same bits).
+    constexpr int chunk = 16;
+    const int* const nb = neighbors.data();
+    const int* const ty = type.data();
+    const double* const ph = phi.data();
+    const double* const kp = kept.data();
+    const double* const xd = x.data();
+    const int s0 = static_cast<int>( x.stride( 0 ) ), s1 = static_cast<int>( x.stride( 1 ) );
+    for ( int k0 = begin; k0 < end; k0 += chunk )
+    {
+        const int len = end - k0 < chunk ? end - k0 : chunk;
+        double candidate[chunk];
+        for ( int q = 0; q < len; ++q )
+        {
+            const int j = nb[k0 + q];
+            const double pj = ph[j];
+            candidate[q] = ( kp[k0 + q] >= 0.0 ) & ( ty[j] != Dummy ) ? pj : none;
+        }
+        for ( int q = 0; q < len; ++q )
+            phi_hat = candidate[q] < phi_hat ? candidate[q] : phi_hat;
+    }
+    for ( int k0 = begin; k0 < end; k0 += chunk )
+    {
+        const int len = end - k0 < chunk ? end - k0 : chunk;
+        double t0[chunk], t1[chunk], t2[chunk];
+        for ( int q = 0; q < len; ++q )
+        {
+            const int k = k0 + q, j = nb[k];
+            const int at = j * s0;
+            const double dx = xd[at] - xi, dy = xd[at + s1] - yi, dz = Dim == 3 ? xd[at + 2 * s1] - zi : 0.0;
+            const double r2 = Dim == 3 ? dx * dx + dy * dy + dz * dz : dx * dx + dy * dy;
+            const double w = kp[k];
+            const double wk = ( w > 0.0 ) & ( ty[j] != Dummy ) ? w : 0.0;
+            // (a coincident pair, r2 = 0, has d = 0: it adds nothing, where a division by 0 would make NaN)
+            const double f = ( ph[j] - phi_hat ) * wk / ( r2 > 0.0 ? r2 : 1.0 );
+            t0[q] = f * dx;
+            t1[q] = f * dy;
+            t2[q] = f * dz;
+        }
+        for ( int q = 0; q < len; ++q )
+        {
+            g0 += t0[q];
+            g1 += t1[q];
+            if ( Dim == 3 )
+                g2 += t2[q];
+        }
+    }
+#endif
+    grad( i, 0 ) = coef * g0;
+    grad( i, 1 ) = coef * g1;
+    grad( i, 2 ) = coef * g2;
+}
+
 // Eq. 5:  <grad phi>_i = d/n0 sum_{j != i} (phi_j - phi_hat_i) (r_j - r_i) w_ij / |r_j - r_i|^2,
 // over the neighbors j that carry phi (type != Dummy). With `local_minimum`, phi_hat_i is the smallest phi among
 // i and those neighbors (standard MPS for the pressure: every pair then pushes apart); without, phi_hat_i = phi_i.
@@ -38,6 +124,18 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
     const double det_min = dim == 3 ? 0.008 : 0.04; // a geometric mean eigenvalue of M of 0.2
     Kokkos::parallel_for(
         "kmps::gradient::eq5", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
+            // The paper's gradient (Eq. 5 with the local minimum, at the kept weights): one loop without
+            // branches, which the compiler vectorizes. A pair that does not count (a dummy, or at re or beyond)
+            // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0),
+            // so g is the sum of the general loop below.
+            if ( !corrected && use_kept && local_minimum )
+            {
+                if ( dim == 2 )
+                    paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
+                else
+                    paperGradientRow<3>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
+                return;
+            }
             auto carries = [&]( const int j ) {
                 return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
             };
@@ -93,7 +191,7 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
             if ( use_kept )
                 forEachKeptWeight( offsets, neighbors, x, kept, i, term );
             else
-                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i, term );
+                forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i, term );
             for ( int a = 0; a < 3; ++a )
                 g[a] *= coef;
             if ( corrected )
@@ -143,13 +241,13 @@ void laplacian( const ExecutionSpace& space, const Operator& op, const Kokkos::V
             // In 2D the z components are zero: summed or not, s[2] stays +0, so the 2D loop skips them (the
             // same bits; 13 % off the prediction stage of the 20k case).
             if ( dim == 2 )
-                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                          [&]( const int j, const double*, const double, const double w ) {
                                              for ( int a = 0; a < 2; ++a )
                                                  s[a] += ( phi( j, a ) - phi_i[a] ) * w;
                                          } );
             else
-                forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                          [&]( const int j, const double*, const double, const double w ) {
                                              for ( int a = 0; a < 3; ++a )
                                                  s[a] += ( phi( j, a ) - phi_i[a] ) * w;

@@ -154,6 +154,7 @@ class PressureAssembly
         const WeightKind kind = op.weight;
         const double re = op.re;
         const double re2 = re * re;
+        const int dim = op.dim;
         const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
         const double diag_shift = par.compressibility / ( dt * dt );
         const SourceKind source = par.source;
@@ -182,7 +183,7 @@ class PressureAssembly
                             term( neighbors( k ), w_ij );
                     }
                 else
-                    forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+                    forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                              [&]( const int j, const double*, const double r2, const double w_ij ) {
                                                  if ( r2 < re2 )
                                                      term( j, w_ij );

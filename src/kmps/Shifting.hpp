@@ -74,13 +74,14 @@ void shiftParticles( const ExecutionSpace& space, const ShiftingParameters& par,
     const auto neighbors = list.neighbors;
     const WeightKind kind = par.surface_op.weight;
     const double re = par.surface_op.re;
+    const int dim = par.surface_op.dim;
     const double threshold = par.surface_threshold * par.surface_op.n0;
     const double rs = par.radius, scale = par.coefficient / par.stiffness, max2 = par.max_shift * par.max_shift;
     Kokkos::parallel_for(
         "kmps::shifting::displacement", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
             double n = 0.0, g[3] = { 0.0, 0.0, 0.0 };
-            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+            forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                      [&]( const int, const double* d, const double r2, const double w ) {
                                          n += w;
                                          const double f = shiftingGradientFactor( r2, rs );

@@ -224,6 +224,7 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
     const WeightKind kind = op.weight;
     const double re = op.re;
     const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
+    const int dim = op.dim;
     const double diag_shift = par.compressibility / ( dt * dt );
     s.isolated = Kokkos::View<int*, MemorySpace>( "kmps::mpi::ppe::isolated", rows );
     const auto isolated = s.isolated;
@@ -233,7 +234,7 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
             const int diag_slot = row_map( r );
             int e = diag_slot + 1;
             double diag = 0.0;
-            forEachWeightedNeighbor( kind, re, offsets, neighbors, x, i,
+            forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                      [&]( const int j, const double*, const double r2, const double w_ij ) {
                                          if ( r2 >= re2 )
                                              return;
