@@ -1,5 +1,6 @@
 // Eq. 5 and Eq. 6 on polynomial fields at the interior of a lattice: exact for a linear gradient and a
 // quadratic Laplacian, with n0 and lambda from the same lattice; and the collision model against a wall of particles.
+#include <kmps/Density.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Operators.hpp>
 #include <kmps/Update.hpp>
@@ -61,6 +62,53 @@ TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
                                                                         << weightName( kind );
                 EXPECT_NEAR( l( i, 1 ), 0.0, 1.0e-8 );
             }
+}
+
+// The paper's gradient at the weights numberDensity kept (its own branch-free loop, the solver's path) gives the
+// bits of the general loop, which forms its weights itself: on jittered particles, some of them wall and dummy
+// particles, a pressure field with negative values, and a list with a skin (pairs at re and beyond), 2D and 3D.
+TYPED_TEST( Operators, PaperGradientAtKeptWeightsIsTheGeneralLoop )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.01, re = 2.0;
+    for ( int dim : { 2, 3 } )
+    {
+        const int n = dim == 2 ? 14 : 8;
+        auto h = test::lattice( dim, n, l0 );
+        const int np = h.size();
+        h.p.resize( np );
+        h.u.assign( 3 * np, 0.0 );
+        unsigned state = 12345u;
+        auto jitter = [&state]() {
+            state = state * 1664525u + 1013904223u;
+            return ( static_cast<double>( state >> 8 ) / 16777216.0 - 0.5 ) * 0.3;
+        };
+        for ( int i = 0; i < np; ++i )
+        {
+            for ( int a = 0; a < dim; ++a )
+                h.x[3 * i + a] += jitter() * l0;
+            h.type[i] = i % 7 == 3 ? Dummy : i % 5 == 1 ? Wall : Fluid;
+            h.p[i] = 1000.0 * jitter() + 20.0 * h.x[3 * i + 1] / l0;
+        }
+        auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, re + 0.5 );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, l0, re );
+        Kokkos::View<double*, mem> density( "n", np ), kept( "kept", list.neighbors.extent( 0 ) );
+        numberDensity( exec(), op, s.x, list, density, np, kept );
+        Kokkos::View<double* [3], mem> fast( "fast", np ), general( "general", np );
+        gradient( exec(), op, s.x, s.type, list, s.p, true, fast, np, false, {}, kept );
+        gradient( exec(), op, s.x, s.type, list, s.p, true, general, np );
+        const auto f = test::toHostView( fast );
+        const auto g = test::toHostView( general );
+        int nonzero = 0;
+        for ( int i = 0; i < np; ++i )
+            for ( int a = 0; a < 3; ++a )
+            {
+                ASSERT_EQ( f( i, a ), g( i, a ) ) << dim << "D particle " << i << " axis " << a;
+                nonzero += f( i, a ) != 0.0;
+            }
+        EXPECT_GT( nonzero, np ) << "the field has a gradient";
+    }
 }
 
 // The corrected gradient (not in the paper): exact for a linear field also where the neighborhood is cut (the

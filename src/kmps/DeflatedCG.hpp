@@ -156,15 +156,45 @@ class DeflatedCG
                 }
             },
             Kokkos::Max<int>( reach ) );
-        // The aggregates renumbered by nested dissection of their cells (CoarseSolver factors E in that order), and
-        // each one's rows in their order (_agg_rows from _agg_start[a]).
+        // The aggregates renumbered by nested dissection of their cells (CoarseSolver factors E in that order); A Z
+        // packed, renumbered, into `width` slots per row (the most any row has), contiguous: row i's at
+        // i * width, the unused ones at the row's own aggregate with the value 0 (which adds nothing to any sum:
+        // the same bits as the row's entries alone).
         renumberByDissection( reach );
+        int width = 0;
+        Kokkos::parallel_reduce(
+            "kmps::ppe::deflation::AZ_width", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            [=]( const int i, int& most ) { most = az_count( i ) > most ? az_count( i ) : most; },
+            Kokkos::Max<int>( width ) );
+        _width = width;
+        if ( static_cast<std::size_t>( _azp_columns.extent( 0 ) ) < static_cast<std::size_t>( n ) * width )
+        {
+            const std::size_t capacity = static_cast<std::size_t>( n + n / 8 ) * width;
+            _azp_columns = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::AZ_packed_columns" ), capacity );
+            _azp_values = Kokkos::View<double*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::deflation::AZ_packed_values" ), capacity );
+        }
+        const auto azp_columns = _azp_columns;
+        const auto azp_values = _azp_values;
         const int* const renumber = _renumber.data();
         Kokkos::parallel_for(
             "kmps::ppe::deflation::renumber", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), [=]( const int i ) {
-                agg( i ) = renumber[agg( i )];
-                for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
-                    az_columns( e ) = renumber[az_columns( e )];
+                const int own = renumber[agg( i )];
+                agg( i ) = own;
+                const int from = row_map( i ), count = az_count( i );
+                int* const columns = azp_columns.data() + static_cast<std::size_t>( i ) * width;
+                double* const packed = azp_values.data() + static_cast<std::size_t>( i ) * width;
+                for ( int s = 0; s < count; ++s )
+                {
+                    columns[s] = renumber[az_columns( from + s )];
+                    packed[s] = az_values( from + s );
+                }
+                for ( int s = count; s < width; ++s )
+                {
+                    columns[s] = own;
+                    packed[s] = 0.0;
+                }
             } );
         space.fence();
         _agg_start.assign( k + 1, 0 );
@@ -226,9 +256,11 @@ class DeflatedCG
                 for ( int u = agg_start[a]; u < agg_start[a + 1]; ++u )
                 {
                     const int i = agg_rows[u];
-                    for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
+                    const int* const row_columns = azp_columns.data() + static_cast<std::size_t>( i ) * width;
+                    const double* const row_values = azp_values.data() + static_cast<std::size_t>( i ) * width;
+                    for ( int s = 0; s < width; ++s )
                     {
-                        const int b = az_columns( e );
+                        const int b = row_columns[s];
                         int lo = 0, hi = length - 1; // the columns are in order; b is among them (within reach)
                         while ( lo < hi )
                         {
@@ -238,7 +270,7 @@ class DeflatedCG
                             else
                                 hi = mid;
                         }
-                        sums[lo] += az_values( e );
+                        sums[lo] += row_values[s];
                     }
                 }
             } );
@@ -283,8 +315,10 @@ class DeflatedCG
             "kmps::ppe::deflation::project", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             [=]( const int i, SumPair& s ) {
                 double ri = r( i );
-                for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
-                    ri -= az_values( e ) * e_coarse[az_columns( e )];
+                const int* const columns = azp_columns.data() + static_cast<std::size_t>( i ) * width;
+                const double* const packed = azp_values.data() + static_cast<std::size_t>( i ) * width;
+                for ( int s = 0; s < width; ++s )
+                    ri -= packed[s] * e_coarse[columns[s]];
                 r( i ) = ri;
                 const double zi = dinv( i ) * ri;
                 p( i ) = zi;
@@ -321,6 +355,7 @@ class DeflatedCG
     {
         return 4 * sizeof( double ) * _r.extent( 0 ) + 2 * sizeof( int ) * _agg.extent( 0 ) +
                sizeof( int ) * _az_columns.span() + sizeof( double ) * _az_values.span() +
+               sizeof( int ) * _azp_columns.span() + sizeof( double ) * _azp_values.span() +
                _slicer.bytes();
     }
 
@@ -450,10 +485,9 @@ class DeflatedCG
         const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
                      q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
         const auto agg = _agg;
-        const auto row_map = A.graph.row_map;
-        const auto az_count = _az_count;
-        const auto az_columns = _az_columns;
-        const auto az_values = _az_values;
+        const int width = _width;
+        const int* const azp_columns = _azp_columns.data();
+        const double* const azp_values = _azp_values.data();
         const int team_size = policy( space, 1, 1 ).team_size_max( [=]( const member& ) {}, Kokkos::ParallelForTag() );
         _slicer.sliceRows( space, A, team_size );
         const SlicedRows<MemorySpace> sliced = _slicer.slicedRows();
@@ -522,8 +556,10 @@ class DeflatedCG
                         for ( int i = from; i < to; ++i )
                         {
                             double w = q( i );
-                            for ( int e = row_map( i ); e < row_map( i ) + az_count( i ); ++e )
-                                w -= az_values( e ) * e_coarse[az_columns( e )];
+                            const int* const columns = azp_columns + static_cast<std::size_t>( i ) * width;
+                            const double* const packed = azp_values + static_cast<std::size_t>( i ) * width;
+                            for ( int s = 0; s < width; ++s )
+                                w -= packed[s] * e_coarse[columns[s]];
                             q( i ) = w;
                             sum += p( i ) * w;
                         }
@@ -589,8 +625,9 @@ class DeflatedCG
     bool _profile = false;
     ScaledCG<ExecutionSpace, MemorySpace> _slicer; // its product by slices
     vector _r, _p, _q, _dinv;
-    Kokkos::View<int*, MemorySpace> _agg, _az_count, _az_columns;
-    Kokkos::View<double*, MemorySpace> _az_values;
+    Kokkos::View<int*, MemorySpace> _agg, _az_count, _az_columns, _azp_columns;
+    Kokkos::View<double*, MemorySpace> _az_values, _azp_values; // A Z at A's row offsets; packed (_width per row)
+    int _width = 0;
     std::vector<int> _id_of_cell, _agg_start, _agg_fill, _agg_rows, _e_start, _e_columns;
     std::vector<int> _order, _scratch, _renumber, _histogram;
     std::vector<std::array<int, 3>> _agg_cell, _agg_cell_next;
