@@ -122,20 +122,20 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
     const double coef = op.dim / op.n0;
     const int dim = op.dim;
     const double det_min = dim == 3 ? 0.008 : 0.04; // a geometric mean eigenvalue of M of 0.2
+    // The paper's gradient in 2D (Eq. 5 with the local minimum, at the kept weights) by its own kernel, one loop
+    // without branches, which the compiler vectorizes: a pair that does not count (a dummy, or at re or beyond)
+    // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0), so g is the
+    // sum of the general loop below. In 3D that loop is slower than the general one on this CPU (its gathers of
+    // x, y, z, phi, type and the weight cost more than the branches they replace).
+    if ( !corrected && use_kept && local_minimum && dim == 2 )
+    {
+        Kokkos::parallel_for(
+            "kmps::gradient::eq5_paper_2d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+            KOKKOS_LAMBDA( const int i ) { paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i ); } );
+        return;
+    }
     Kokkos::parallel_for(
         "kmps::gradient::eq5", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
-            // The paper's gradient (Eq. 5 with the local minimum, at the kept weights): one loop without
-            // branches, which the compiler vectorizes. A pair that does not count (a dummy, or at re or beyond)
-            // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0),
-            // so g is the sum of the general loop below.
-            if ( !corrected && use_kept && local_minimum )
-            {
-                if ( dim == 2 )
-                    paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
-                else
-                    paperGradientRow<3>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
-                return;
-            }
             auto carries = [&]( const int j ) {
                 return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
             };
@@ -191,7 +191,8 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
             if ( use_kept )
                 forEachKeptWeight( offsets, neighbors, x, kept, i, term );
             else
-                forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i, term );
+                // (as 3D also in 2D, z = 0 there: one instantiation of the row keeps this kernel as fast as it was)
+                forEachWeightedNeighbor( kind, re, 3, offsets, neighbors, x, i, term );
             for ( int a = 0; a < 3; ++a )
                 g[a] *= coef;
             if ( corrected )
