@@ -16,7 +16,6 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
                                               const double coef, const Grad& grad, const int i )
 {
     const int begin = offsets( i ), end = offsets( i + 1 );
-    constexpr double none = 1.7976931348623157e308; // the largest double: never below phi_hat
     const double xi = x( i, 0 ), yi = x( i, 1 ), zi = Dim == 3 ? x( i, 2 ) : 0.0;
     double phi_hat = phi( i );
     double g0 = 0.0, g1 = 0.0, g2 = 0.0;
@@ -43,6 +42,7 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
     // pointers, which the compiler then keeps in registers), then the sums in list order. 1.8 times faster than
     // the general loop below on the 20k case after the impact (the same bits).
     constexpr int chunk = 16;
+    constexpr double none = 1.7976931348623157e308; // the largest double: never below phi_hat
     const int* const nb = neighbors.data();
     const int* const ty = type.data();
     const double* const ph = phi.data();
