@@ -85,8 +85,8 @@ KOKKOS_FORCEINLINE_FUNCTION void forEachWeightedEntryIn( const WeightKind kind, 
 
 template <class Offsets, class Neighbors, class Positions, class F>
 KOKKOS_FORCEINLINE_FUNCTION void forEachWeightedEntry( const WeightKind kind, const double re, const int dim,
-                                                  const Offsets& offsets, const Neighbors& neighbors,
-                                                  const Positions& x, const int i, F&& f )
+                                                       const Offsets& offsets, const Neighbors& neighbors,
+                                                       const Positions& x, const int i, F&& f )
 {
     if ( dim == 2 )
         impl::forEachWeightedEntryIn<2>( kind, re, offsets, neighbors, x, i, f );
@@ -96,8 +96,8 @@ KOKKOS_FORCEINLINE_FUNCTION void forEachWeightedEntry( const WeightKind kind, co
 
 template <class Offsets, class Neighbors, class Positions, class F>
 KOKKOS_FORCEINLINE_FUNCTION void forEachWeightedNeighbor( const WeightKind kind, const double re, const int dim,
-                                                     const Offsets& offsets, const Neighbors& neighbors,
-                                                     const Positions& x, const int i, F&& f )
+                                                          const Offsets& offsets, const Neighbors& neighbors,
+                                                          const Positions& x, const int i, F&& f )
 {
     forEachWeightedEntry( kind, re, dim, offsets, neighbors, x, i,
                           [&]( const int, const int j, const double* d, const double r2, const double w ) {
