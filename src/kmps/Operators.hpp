@@ -8,8 +8,8 @@
 namespace kmps
 {
 
-// One row of the paper's gradient (Eq. 5, phi_hat the local minimum) at the weights numberDensity kept: see
-// gradient(). In 2D (Dim = 2) the z coordinates, zero everywhere, are not read.
+// One row of the paper's gradient (Eq. 5, phi_hat the local minimum) at the weights numberDensity kept, on a CPU
+// backend: see gradient(). In 2D (Dim = 2) the z coordinates, zero everywhere, are not read.
 template <int Dim, class Offsets, class Neighbors, class Positions, class Types, class Field, class Kept, class Grad>
 KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neighbors& neighbors, const Positions& x,
                                               const Types& type, const Field& phi, const Kept& kept,
@@ -19,25 +19,6 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
     const double xi = x( i, 0 ), yi = x( i, 1 ), zi = Dim == 3 ? x( i, 2 ) : 0.0;
     double phi_hat = phi( i );
     double g0 = 0.0, g1 = 0.0, g2 = 0.0;
-#if defined( __CUDA_ARCH__ )
-    for ( int k = begin; k < end; ++k )
-    {
-        const int j = neighbors( k );
-        phi_hat = kept( k ) >= 0.0 && type( j ) != Dummy && phi( j ) < phi_hat ? phi( j ) : phi_hat;
-    }
-    for ( int k = begin; k < end; ++k )
-    {
-        const int j = neighbors( k );
-        const double dx = x( j, 0 ) - xi, dy = x( j, 1 ) - yi, dz = Dim == 3 ? x( j, 2 ) - zi : 0.0;
-        const double r2 = Dim == 3 ? dx * dx + dy * dy + dz * dz : dx * dx + dy * dy;
-        const double w = kept( k );
-        const double wk = w > 0.0 && type( j ) != Dummy ? w : 0.0;
-        const double f = ( phi( j ) - phi_hat ) * wk / ( r2 > 0.0 ? r2 : 1.0 );
-        g0 += f * dx;
-        g1 += f * dy;
-        g2 += f * dz;
-    }
-#else
     // In chunks: each pair's term in a loop of its own (no branch, no sum: vectorized, through the arrays' data
     // pointers, which the compiler then keeps in registers), then the sums in list order. 1.8 times faster than
     // the general loop below on the 20k case after the impact (the same bits).
@@ -88,7 +69,6 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
                 g2 += t2[q];
         }
     }
-#endif
     grad( i, 0 ) = coef * g0;
     grad( i, 1 ) = coef * g1;
     grad( i, 2 ) = coef * g2;
@@ -126,14 +106,17 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
     // without branches, which the compiler vectorizes: a pair that does not count (a dummy, or at re or beyond)
     // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0), so g is the
     // sum of the general loop below. In 3D that loop is slower than the general one on this CPU (its gathers of
-    // x, y, z, phi, type and the weight cost more than the branches they replace).
-    if ( !corrected && use_kept && local_minimum && dim == 2 )
-    {
-        Kokkos::parallel_for(
-            "kmps::gradient::eq5_paper_2d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-            KOKKOS_LAMBDA( const int i ) { paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i ); } );
-        return;
-    }
+    // x, y, z, phi, type and the weight cost more than the branches they replace), and GPUs run the general one.
+    if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
+        if ( !corrected && use_kept && local_minimum && dim == 2 )
+        {
+            Kokkos::parallel_for(
+                "kmps::gradient::eq5_paper_2d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i ) {
+                    paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
+                } );
+            return;
+        }
     Kokkos::parallel_for(
         "kmps::gradient::eq5", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ), KOKKOS_LAMBDA( const int i ) {
             auto carries = [&]( const int j ) {
