@@ -254,8 +254,15 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_EQ( stabilised.shifting, 0.03 );
     EXPECT_EQ( stabilised.beta, paper.beta );
     const auto mixed = kmps::readCase(
-        path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected" } );
+        path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
+                "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
+    EXPECT_TRUE( mixed.repulsion_from_all );
+    EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
+    EXPECT_FALSE( mixed.surface_density_term );
+    EXPECT_FALSE( stabilised.repulsion_from_all );
+    EXPECT_EQ( stabilised.wall_surface_distance, 0.0 );
+    EXPECT_TRUE( stabilised.surface_density_term );
     EXPECT_EQ( mixed.shifting, 0.03 );
     EXPECT_EQ( mixed.gradient, kmps::GradientKind::Corrected );
     // The resolved case reads back to the same case.
@@ -263,7 +270,10 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( toml, "resolved" ) ), toml );
     for ( const auto& [set, expect] : { std::pair{ "method.preset=fast", "unknown preset 'fast'" },
                                         std::pair{ "method.gradient=smooth", "unknown gradient 'smooth'" },
-                                        std::pair{ "method.shifting=1.5", "method.shifting" } } )
+                                        std::pair{ "method.shifting=1.5", "method.shifting" },
+                                        std::pair{ "method.repulsion=strong", "unknown repulsion 'strong'" },
+                                        std::pair{ "method.repulsion=all", "needs method.gradient = \"corrected\"" },
+                                        std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" } } )
     {
         try
         {
@@ -277,5 +287,14 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                        std::string::npos )
                 << e.what();
         }
+    }
+    try
+    {
+        kmps::readCase( path, { "method.source=standard", "method.surface_density_term=false" } );
+        ADD_FAILURE() << "surface_density_term = false with the standard source was accepted";
+    }
+    catch ( const kmps::CaseError& e )
+    {
+        EXPECT_NE( std::string( e.what() ).find( "method.surface_density_term" ), std::string::npos ) << e.what();
     }
 }

@@ -1,6 +1,7 @@
 // Eq. 5 and Eq. 6 on polynomial fields at the interior of a lattice: exact for a linear gradient and a
 // quadratic Laplacian, with n0 and lambda from the same lattice; and the collision model against a wall of particles.
 #include <kmps/Density.hpp>
+#include <kmps/Geometry.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Operators.hpp>
 #include <kmps/Update.hpp>
@@ -152,6 +153,64 @@ TYPED_TEST( Operators, CorrectedGradientIsExactWhereTheNeighborhoodIsCut )
             // Eq. 5 at the face sees about half of the vertical gradient: the correction is what makes it exact.
             EXPECT_LT( std::abs( g( face, up ) / expect[up] ), 0.8 ) << dim << "D re " << re;
         }
+}
+
+// The corrected gradient's repulsion beside a wall, on the lattice of a still tank with p = rho g (H - y) on the
+// fluid and wall particles. Fluid next to the wall has the wall row and, behind it, the dummies within re: over
+// the pressure carriers alone the repulsion's sum has no partner for the dummies and points away from the wall,
+// so the gradient gets a horizontal part that pulls that fluid into the wall. Over every neighbor
+// (method.repulsion = "all") the sum is the full lattice's, zero, and the gradient is rho g exactly.
+TYPED_TEST( Operators, RepulsionFromAllNeighborsBesideAWall )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( int dim : { 2, 3 } )
+    {
+        Case c;
+        c.dim = dim;
+        c.l0 = 0.01;
+        c.density = 1000.0;
+        c.tank_size = dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 };
+        c.domain_top = 0.05;
+        Box water;
+        water.hi = dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 };
+        c.water = { water };
+        auto h = generateParticles( c );
+        const int up = dim - 1;
+        const double rho_g = 1000.0 * 9.81, depth = 0.1;
+        h.p.assign( h.size(), 0.0 );
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] != Dummy )
+                h.p[i] = rho_g * ( depth - h.x[3 * i + up] );
+        // The fluid particle next to the wall x = 0, half way down (and mid-way along y in 3D).
+        int beside = -1;
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] == Fluid && std::abs( h.x[3 * i] - 0.5 * c.l0 ) < 1e-9 &&
+                 std::abs( h.x[3 * i + up] - 0.045 ) < 1e-9 && ( dim == 2 || std::abs( h.x[3 * i + 1] - 0.035 ) < 1e-9 ) )
+                beside = i;
+        ASSERT_GE( beside, 0 );
+        auto s = toDevice<mem>( h );
+        const double re = 2.5;
+        NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, s.n, list );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
+        Kokkos::View<int*, mem> row_of( "row_of", s.n );
+        const auto type = s.type;
+        Kokkos::parallel_for(
+            Kokkos::RangePolicy<exec>( 0, s.n ), KOKKOS_LAMBDA( const int i ) { row_of( i ) = type( i ) == Dummy ? -1 : i; } );
+        Kokkos::View<double* [3], mem> carriers( "carriers", s.n ), all( "all", s.n );
+        gradient( exec(), op, s.x, s.type, list, s.p, true, carriers, s.n, true, row_of );
+        gradient( exec(), op, s.x, s.type, list, s.p, true, all, s.n, true, row_of, {}, true );
+        const auto gc = test::toHostView( carriers );
+        const auto ga = test::toHostView( all );
+        for ( int a = 0; a < 3; ++a )
+            EXPECT_NEAR( ga( beside, a ), a == up ? -rho_g : 0.0, 1e-9 * rho_g ) << dim << "D, axis " << a;
+        // Over the carriers: a gradient pointing into the fluid (+x), i.e. a force towards the wall, of some
+        // percent of rho g.
+        EXPECT_GT( gc( beside, 0 ), 0.01 * rho_g ) << dim << "D";
+        EXPECT_NEAR( gc( beside, up ), -rho_g, 1e-9 * rho_g ) << dim << "D";
+    }
 }
 
 // The collision model against a wall of particles on a square lattice (3D): a fluid particle coming down onto the

@@ -163,6 +163,100 @@ TYPED_TEST( PressureSolve, AFluidParticleAmongDummiesHasZeroPressure )
     EXPECT_EQ( xh( r ), 0.0 );
 }
 
+// A still tank on its lattice at the pressure radius 2.5 l0 (the stabilised preset's): the options beside the
+// paper that concern the free surface (README, Still water), against what the lattice gives. n*/n0 of the top
+// row and of the row below it are 0.647 and 0.942 in 2D, 0.695 and 0.962 in 3D: beta_s = 0.97 puts the second row
+// on the free surface too, 0.9 only the top one. The wall particle level with the top row has the dummies behind
+// it, and n*/n0 = 0.897 in 2D, 0.917 in 3D (it rises as the fluid beside it packs: 0.97-0.98 in the 2D tank's
+// run): by n* alone it is a pressure unknown at beta_s = 0.85 (here), at 0.9 in 3D, and in 2D once the fluid
+// packs. method.wall_surface_distance puts it on the surface with the fluid beside it; the wall particle one row
+// lower stays an unknown. Without
+// Eq. 7's density term in rows with a surface neighbor, the second row's source is Eq. 7 at gamma = 0, and a
+// row deep in the tank keeps the term.
+TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( int dim : { 2, 3 } )
+    {
+        Case c;
+        c.dim = dim;
+        c.l0 = 0.01;
+        c.density = 1000.0;
+        c.tank_size = dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 };
+        c.domain_top = 0.05;
+        Box water;
+        water.hi = dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 };
+        c.water = { water };
+        const auto h = generateParticles( c );
+        auto s = toDevice<mem>( h );
+        const double re = 2.5;
+        NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, s.n, list );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
+        Kokkos::View<double*, mem> n_star( "n_star", s.n ), n_k( "n_k", s.n );
+        numberDensity( exec(), op, s.x, list, n_star, s.n );
+        // n^k = n^{k-1} 1 % above n*: every row has a source, and gamma's term differs from the others.
+        Kokkos::parallel_for(
+            Kokkos::RangePolicy<exec>( 0, s.n ), KOKKOS_LAMBDA( const int i ) { n_k( i ) = 1.01 * n_star( i ); } );
+        const auto nh = test::toHostView( n_star );
+        const int up = dim - 1;
+        const double top = 0.095, mid = 0.5 * c.tank_size[0];
+        // The fluid particle of a row nearest the middle, and the wall particle level with it, beside the fluid.
+        auto fluidAt = [&]( const double height ) {
+            int best = -1;
+            for ( int i = 0; i < h.size(); ++i )
+                if ( h.type[i] == Fluid && std::abs( h.x[3 * i + up] - height ) < 1e-9 &&
+                     ( best < 0 || std::abs( h.x[3 * i] - mid ) + ( dim == 3 ? std::abs( h.x[3 * i + 1] - mid ) : 0.0 ) <
+                                       std::abs( h.x[3 * best] - mid ) +
+                                           ( dim == 3 ? std::abs( h.x[3 * best + 1] - mid ) : 0.0 ) ) )
+                    best = i;
+            return best;
+        };
+        auto wallAt = [&]( const double height ) {
+            for ( int i = 0; i < h.size(); ++i )
+                if ( h.type[i] == Wall && std::abs( h.x[3 * i + up] - height ) < 1e-9 &&
+                     std::abs( h.x[3 * i] + 0.5 * c.l0 ) < 1e-9 &&
+                     ( dim == 2 || std::abs( h.x[3 * i + 1] - ( 0.5 * c.l0 + 3 * c.l0 ) ) < 1e-9 ) )
+                    return i;
+            return -1;
+        };
+        const int top_fluid = fluidAt( top ), second = fluidAt( top - c.l0 ), deep = fluidAt( top - 5 * c.l0 );
+        const int wall_top = wallAt( top ), wall_second = wallAt( top - c.l0 );
+        ASSERT_TRUE( top_fluid >= 0 && second >= 0 && deep >= 0 && wall_top >= 0 && wall_second >= 0 ) << dim;
+        EXPECT_NEAR( nh( top_fluid ) / op.n0, dim == 2 ? 0.647 : 0.695, 5e-4 ) << dim;
+        EXPECT_NEAR( nh( second ) / op.n0, dim == 2 ? 0.942 : 0.962, 5e-4 ) << dim;
+        EXPECT_NEAR( nh( wall_top ) / op.n0, dim == 2 ? 0.897 : 0.917, 5e-4 ) << dim;
+        for ( const double distance : { 0.0, 1.2 * c.l0 } )
+            for ( const bool density_term : { true, false } )
+            {
+                const PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.85, 1000.0, 0.0, distance, density_term };
+                PressureAssembly<exec, mem> ppe;
+                const double dt = 1.0e-3;
+                const auto& system = ppe.assemble( exec(), op, par, dt, s.x, s.type, list, n_star, n_k, n_k, s.n );
+                const auto row_of = test::toHostView( system.row_of );
+                const auto b = test::toHostView( system.b );
+                EXPECT_LT( row_of( top_fluid ), 0 ) << dim;
+                ASSERT_GE( row_of( second ), 0 ) << dim << "D: beta_s = 0.85 keeps the second row an unknown";
+                ASSERT_GE( row_of( deep ), 0 );
+                EXPECT_EQ( row_of( wall_top ) < 0, distance > 0.0 ) << dim << "D, distance " << distance;
+                EXPECT_GE( row_of( wall_second ), 0 ) << dim << "D, distance " << distance;
+                auto source = [&]( const int i, const double gamma ) {
+                    return improvedSource( nh( i ), 1.01 * nh( i ), 1.01 * nh( i ), op.n0, 0.5, gamma, dt );
+                };
+                EXPECT_DOUBLE_EQ( b( row_of( second ) ), source( second, density_term ? 0.05 : 0.0 ) ) << dim;
+                EXPECT_DOUBLE_EQ( b( row_of( deep ) ), source( deep, 0.05 ) ) << dim;
+                EXPECT_NE( source( second, 0.05 ), source( second, 0.0 ) );
+            }
+        // The paper's threshold puts the second row on the surface at this radius.
+        const PressureParameters paper{ SourceKind::Improved, 0.5, 0.05, 0.97, 1000.0, 0.0 };
+        PressureAssembly<exec, mem> ppe;
+        const auto& system = ppe.assemble( exec(), op, paper, 1.0e-3, s.x, s.type, list, n_star, n_k, n_k, s.n );
+        EXPECT_LT( test::toHostView( system.row_of )( second ), 0 ) << dim;
+    }
+}
+
 // A still-water tank with jittered fluid: surface particles, walls and dummies all occur.
 TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
 {

@@ -85,6 +85,10 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
 // surface and in corners, where Eq. 5 gives a fraction of it. Where M_i is nearly singular (det M_i < 0.2^d: a
 // splash with few neighbors; a lattice corner has 0.15 in 2D, 0.026 in 3D) Eq. 5 is kept. The neighbors are those that carry phi, less the wall particles
 // without a pressure unknown (`row_of` < 0: above the water), whose p = 0 is no value of the field.
+// `repulsion_from_all` (corrected only, not in the paper): the repulsion sums over every neighbor within re, the
+// dummies and the wall particles without a pressure unknown too. Over the carriers alone it does not vanish on a
+// lattice beside a wall (the dummies behind the wall row are missing from the sum), and it pulls the fluid next
+// to the wall into it; the particles are there, so they count in the sum, with the weight they have in n.
 // `kept`: the weights numberDensity kept for this list at these positions (none: computed here).
 template <class ExecutionSpace, class MemorySpace>
 void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
@@ -92,7 +96,7 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                const Kokkos::View<double*, MemorySpace>& phi, const bool local_minimum,
                const Kokkos::View<double* [3], MemorySpace>& grad, const int n, const bool corrected = false,
                const Kokkos::View<int*, MemorySpace>& row_of = {},
-               const Kokkos::View<double*, MemorySpace>& kept = {} )
+               const Kokkos::View<double*, MemorySpace>& kept = {}, const bool repulsion_from_all = false )
 {
     const bool use_kept = kept.extent( 0 ) > 0;
     const auto offsets = list.offsets;
@@ -144,8 +148,18 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
             const double phi_i = phi( i );
             double m[6] = { 0.0, 0.0, 0.0, 0.0, 0.0, 0.0 }; // xx, xy, xz, yy, yz, zz
             const auto term = [&]( const int j, const double* d, const double r2, const double w ) {
-                                         if ( !carries( j ) || w == 0.0 )
+                                         if ( w == 0.0 )
                                              return;
+                                         if ( !carries( j ) )
+                                         {
+                                             if ( corrected && repulsion_from_all )
+                                             {
+                                                 const double fq = ( phi_i - phi_hat ) * w / r2;
+                                                 for ( int a = 0; a < 3; ++a )
+                                                     q[a] += fq * d[a];
+                                             }
+                                             return;
+                                         }
                                          if ( !corrected )
                                          {
                                              const double f = ( phi( j ) - phi_hat ) * w / r2;

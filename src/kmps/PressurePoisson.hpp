@@ -4,7 +4,9 @@
 //     (2d / (n0 lambda rho0)) sum_j w_ij (p_i - p_j) + (alpha / dt^2) p_i = S_i
 // where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
-// particles have p = 0 and no row. The matrix is symmetric positive definite.
+// particles have p = 0 and no row. The matrix is symmetric positive definite. Two options beside the paper
+// (PressureParameters): wall particles beside the free surface have p = 0 too, and rows with a free-surface
+// neighbor can leave out the density term of Eq. 7.
 #include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -72,6 +74,10 @@ struct PressureParameters
     double surface_threshold; // beta_s
     double density;           // rho0
     double compressibility;   // alpha [1/Pa]
+    // Not in the paper (Case.hpp): a wall particle with a free-surface fluid particle closer than this [m] is on
+    // the free surface (0: none is); whether Eq. 7's gamma term acts in rows that have a free-surface neighbor.
+    double wall_surface_distance = 0.0;
+    bool surface_density_term = true;
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -115,14 +121,27 @@ class PressureAssembly
         const auto particle_of = _particle_of;
         const auto row_map = _row_map;
 
-        // Free surface (n* < beta_s n0) and the compact numbering of the unknowns.
+        // Free surface (n* < beta_s n0; with wall_surface_distance also the wall particles that close to a
+        // free-surface fluid particle) and the compact numbering of the unknowns.
         const double n0 = op.n0;
         const double threshold = par.surface_threshold * n0;
+        const double wall_surface2 = par.wall_surface_distance * par.wall_surface_distance;
         int unknowns = 0;
         Kokkos::parallel_scan(
             "kmps::ppe::free_surface", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             KOKKOS_LAMBDA( const int i, int& sum, const bool final ) {
-                const bool unknown = i < rows && type( i ) != Dummy && n_star( i ) >= threshold;
+                bool unknown = i < rows && type( i ) != Dummy && n_star( i ) >= threshold;
+                if ( unknown && type( i ) == Wall && wall_surface2 > 0.0 )
+                    for ( int k = offsets( i ); k < offsets( i + 1 ) && unknown; ++k )
+                    {
+                        const int j = neighbors( k );
+                        if ( type( j ) != Fluid || n_star( j ) >= threshold )
+                            continue;
+                        double r2 = 0.0;
+                        for ( int a = 0; a < 3; ++a )
+                            r2 += ( x( j, a ) - x( i, a ) ) * ( x( j, a ) - x( i, a ) );
+                        unknown = r2 >= wall_surface2;
+                    }
                 if ( final )
                 {
                     row_of( i ) = unknown ? sum : -1;
@@ -159,6 +178,7 @@ class PressureAssembly
         const double diag_shift = par.compressibility / ( dt * dt );
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
+        const bool surface_density_term = par.surface_density_term;
         const bool stored = weights.extent( 0 ) > 0;
         Kokkos::parallel_for(
             "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
@@ -167,8 +187,10 @@ class PressureAssembly
                 const int diag_slot = offsets( i ) + r;
                 int e = diag_slot + 1;
                 double diag = 0.0;
+                bool surface_neighbor = false; // a fluid or wall neighbor within re with p = 0
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
+                    surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
                     pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
                         scratch_entries( e ) = column;
                         scratch_values( e ) = v;
@@ -191,7 +213,8 @@ class PressureAssembly
                 double diagonal = diag + diag_shift;
                 double rhs = source == SourceKind::Standard
                                  ? standardSource( n_star( i ), n0, dt )
-                                 : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta, gamma, dt );
+                                 : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta,
+                                                   surface_density_term || !surface_neighbor ? gamma : 0.0, dt );
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;

@@ -119,11 +119,12 @@ template <class ExecutionSpace, class MemorySpace>
 void correct( const ExecutionSpace& space, const Operator& op, const double density, const double dt,
               Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
               const Kokkos::View<double* [3], MemorySpace>& grad_p, const int rows, const bool corrected,
-              const Kokkos::View<int*, MemorySpace>& row_of, const Kokkos::View<double*, MemorySpace>& kept = {} )
+              const Kokkos::View<int*, MemorySpace>& row_of, const Kokkos::View<double*, MemorySpace>& kept = {},
+              const bool repulsion_from_all = false )
 {
     {
         ScopedRegion region( "kmps::gradient" );
-        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of, kept );
+        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of, kept, repulsion_from_all );
     }
     ScopedRegion region( "kmps::update::correct" );
     const auto x = s.x;

@@ -165,7 +165,10 @@ class Solver : public SolverBase
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
         //    warm-started from the last pressure.
-        const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility };
+        const PressureParameters par{ c.source,          c.beta,
+                                      c.gamma,           c.surface_threshold,
+                                      c.density,         c.compressibility,
+                                      c.wall_surface_distance * c.l0, c.surface_density_term };
         const auto p = _s.p;
         const auto x_unknown = _p_unknowns;
         timed( space, StageTimes::Assembly, [&] {
@@ -218,7 +221,7 @@ class Solver : public SolverBase
                 } );
             // Eq. 5 at x*, where n* kept the weights of the same list.
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
-                     c.gradient == GradientKind::Corrected, row_of, _pair_weights );
+                     c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all );
         } );
 
         _time += dt;

@@ -595,6 +595,13 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.beta = in.number( "method.beta", c.beta );
     c.gamma = in.number( "method.gamma", c.gamma );
     c.surface_threshold = in.number( "method.surface_threshold", c.surface_threshold );
+    c.wall_surface_distance = in.number( "method.wall_surface_distance", c.wall_surface_distance );
+    c.surface_density_term = in.boolean( "method.surface_density_term", c.surface_density_term );
+    const std::string repulsion = in.string( "method.repulsion", std::string( "carriers" ) );
+    if ( repulsion == "carriers" || repulsion == "all" )
+        c.repulsion_from_all = repulsion == "all";
+    else
+        in.error( "method.repulsion", "unknown repulsion '" + repulsion + "' (use carriers or all)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
     c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
     c.collision = in.boolean( "method.collision", c.collision );
@@ -756,6 +763,13 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.beta", c.beta, 0.0, 1.0 );
     within( "method.gamma", c.gamma, 0.0, 1.0 );
     within( "method.surface_threshold", c.surface_threshold, 0.0, 1.0 );
+    within( "method.wall_surface_distance", c.wall_surface_distance, 0.0, c.pressure_radius );
+    if ( !c.surface_density_term && c.source == SourceKind::Standard )
+        in.error( "method.surface_density_term", "applies to Eq. 7's density term: it needs method.source = \"improved\" "
+                                                 "(the standard source is that term alone)" );
+    if ( c.repulsion_from_all && c.gradient != GradientKind::Corrected )
+        in.error( "method.repulsion", "\"all\" is a choice of the corrected gradient: it needs method.gradient = "
+                                      "\"corrected\" (Eq. 5 as the paper writes it sums over the pressure carriers)" );
     within( "method.collision_distance", c.collision_distance, 0.0, 1.0 );
     within( "method.wall_collision_distance", c.wall_collision_distance, 0.0, 1.0 );
     within( "method.restitution", c.restitution, 0.0, 1.0 );
@@ -1123,6 +1137,9 @@ std::string resolvedCaseToml( const Case& c )
                                      { "beta", c.beta },
                                      { "gamma", c.gamma },
                                      { "surface_threshold", c.surface_threshold },
+                                     { "wall_surface_distance", c.wall_surface_distance },
+                                     { "surface_density_term", c.surface_density_term },
+                                     { "repulsion", c.repulsion_from_all ? "all" : "carriers" },
                                      { "clamp_negative_pressure", c.clamp_negative_pressure },
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
                                      { "collision", c.collision },

@@ -83,6 +83,16 @@ struct Case
     double beta = 0.5;            // Eq. 7
     double gamma = 0.05;          // Eq. 7
     double surface_threshold = 0.97;
+    // Not in the paper (0 and false and true keep it; README, Still water). In l0: a wall particle with a
+    // free-surface fluid particle closer than this is on the free surface too (p = 0), as the fluid beside it is;
+    // by n* alone the wall particle at the waterline has a pressure unknown (its dummies fill its neighborhood).
+    double wall_surface_distance = 0.0;
+    // Whether Eq. 7's density term gamma (n* - n0) acts in the rows that have a free-surface neighbor, where n* is
+    // short of n0 because the neighborhood is cut by the surface, not because the fluid expanded.
+    bool surface_density_term = true;
+    // The corrected gradient's repulsion over every neighbor within re (dummies and wall particles without a
+    // pressure unknown too), not over the pressure carriers alone (Operators.hpp).
+    bool repulsion_from_all = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;

@@ -249,7 +249,7 @@ class DistributedSolver : public SolverBase
         grow( _grad_p, owned(), "kmps::mpi::pressure_gradient" );
         timed( _times.update, [&] {
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluidRows(),
-                     c.gradient == GradientKind::Corrected, system.column_of );
+                     c.gradient == GradientKind::Corrected, system.column_of, {}, c.repulsion_from_all );
         } );
         _time += dt;
         ++_step;
@@ -502,6 +502,10 @@ class DistributedSolver : public SolverBase
             refuse( "method.shifting (particle shifting)" );
         if ( c.deflation > 0.0 )
             refuse( "solver.deflation" );
+        if ( c.wall_surface_distance > 0.0 )
+            refuse( "method.wall_surface_distance" );
+        if ( !c.surface_density_term )
+            refuse( "method.surface_density_term = false" );
         if ( c.pressure_solver == PressureSolver::SsorPcg )
             refuse( "solver.method = \"ssor-pcg\"" );
         if ( c.pressure_solver == PressureSolver::AmgPcg && !hypreMissing().empty() )
