@@ -47,11 +47,18 @@ SCHEMES = {
     "log": ["method.weight=log", "method.source=standard"],
     "log+eq7": ["method.weight=log", "method.source=improved"],
 }
-# Not in the paper: kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle
-# shifting), compared beside the paper's three.
-STABILISED = {"stabilised": ["method.preset=stabilised"]}
+# Not in the paper: the stabilised preset with the corrected gradient and the options that concern the free
+# surface and the walls (README, Still water): beta_s = 0.9 (0.97 puts the second row on the surface at 2.5 l0),
+# the wall particles beside the surface on it, no density term in rows with a surface neighbor, the repulsion over
+# every neighbor.
+SURFACE = ["method.preset=stabilised", "method.gradient=corrected", "method.surface_threshold=0.9",
+           "method.wall_surface_distance=1.2", "method.surface_density_term=false", "method.repulsion=all"]
+# kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle shifting) and that
+# scheme, compared beside the paper's three.
+STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
-          "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient"}
+          "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
+          "surface": "stabilised + corrected + surface options"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):
@@ -255,7 +262,8 @@ def still_water_series(run, depth, l0, vertical):
 
 
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
-                 "corrected": ["method.preset=stabilised", "method.gradient=corrected"]}
+                 "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
+                 "surface": SURFACE}
 
 
 def cmd_stillwater(args):
