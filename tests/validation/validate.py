@@ -4,7 +4,7 @@
     validate.py front       --kmps BIN --out DIR [--max-rms F]   leading edge vs Martin & Moyce (1952)
     validate.py oscillation --kmps BIN --out DIR [--min-ratio F] probe pressure smoothness per scheme
     validate.py hydrostatic --kmps BIN --out DIR [--max-error F] still water, 2D (and 3D with --3d)
-    validate.py stillwater  --kmps BIN --out DIR [--min-gain G] [--max-bottom-sd F]
+    validate.py stillwater  --kmps BIN --out DIR [--min-gain G] [--max-bottom-sd F] [--max-surface-early V]
                                                                  2D still water to t = 2 s, paper vs stabilised
     validate.py volume      RUN_DIR                              number density and fluid count drift
     validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
@@ -268,8 +268,10 @@ STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
 
 def cmd_stillwater(args):
     """2D still water (H = 0.3 m, l0 = 0.012 m) to t = 2 s for the paper's scheme, the stabilised preset and the
-    stabilised preset with the corrected gradient; --min-gain: the paper's final RMS speed over the stabilised
-    one at least this; --max-bottom-sd: the stabilised bottom error's sd over the frames t >= 0.5 s at most this."""
+    stabilised preset with the corrected gradient, and the surface scheme; --min-gain: the paper's final RMS speed
+    over the stabilised one at least this; --max-bottom-sd: the stabilised bottom error's sd over the frames
+    t >= 0.5 s at most this; --max-surface-early: the surface scheme's mean RMS speed over 0.5-1 s at most this
+    [m/s] (before the instability that starts at the walls has grown)."""
     series = {}
     for name, sets in STILL_SCHEMES.items():
         run = run_kmps(args.kmps, os.path.join(CASES, "still_water_2d.toml"),
@@ -289,6 +291,12 @@ def cmd_stillwater(args):
     print(f"still water 2D: the paper's RMS speed at 2 s over the stabilised one: {gain:.2f}")
     if args.min_gain is not None and gain < args.min_gain:
         print(f"FAIL: the stabilised preset is not {args.min_gain}x stiller than the paper's scheme")
+        ok = False
+    r = series["surface"]
+    early = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
+    if args.max_surface_early is not None and early > args.max_surface_early:
+        print(f"FAIL: the surface scheme's RMS speed over 0.5-1 s {1000 * early:.1f} mm/s above"
+              f" {1000 * args.max_surface_early:.0f} mm/s")
         ok = False
     sd = series["stabilised"][series["stabilised"][:, 0] >= 0.5 - 1e-9, 2].std()
     if args.max_bottom_sd is not None and sd > args.max_bottom_sd:
@@ -451,6 +459,7 @@ def main():
                     ", ".join(list(SCHEMES) + list(STABILISED)) + ")")
     ap.add_argument("--min-ratio-stabilised", type=float, default=None)
     ap.add_argument("--min-gain", type=float, default=None)
+    ap.add_argument("--max-surface-early", type=float, default=None)
     ap.add_argument("--max-bottom-sd", type=float, default=None)
     ap.add_argument("--3d", dest="three_d", action="store_true")
     args = ap.parse_args()
