@@ -190,7 +190,8 @@ class PressureAssembly
                 bool surface_neighbor = false; // a fluid or wall neighbor within re with p = 0
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
-                    surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
+                    if ( !surface_density_term )
+                        surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
                     pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
                         scratch_entries( e ) = column;
                         scratch_values( e ) = v;
