@@ -2,6 +2,7 @@
 // Every typed test runs once per enabled backend; the suite name carries it ("Neighbors/OpenMP.Random"), so
 // ctest can run each backend (and OpenMP at 1 and 2 threads) as its own test.
 #include <kmps/NeighborList.hpp>
+#include <kmps/io/Case.hpp>
 #include <kmps/Particles.hpp>
 
 #include <Kokkos_Core.hpp>
@@ -61,6 +62,22 @@ inline HostParticles lattice( const int dim, const int n, const double l0 )
                 h.id.push_back( static_cast<std::int64_t>( h.id.size() ) );
             }
     return h;
+}
+
+// A tank case of spacing 0.01 m and water of 1000 kg/m^3 filling [0, water] (the tank's walls and dummies from
+// the case's defaults), `headroom` above the tank: what generateParticles() makes of it is a still tank.
+inline Case stillTank( const int dim, const Vec3& tank, const Vec3& water, const double headroom )
+{
+    Case c;
+    c.dim = dim;
+    c.l0 = 0.01;
+    c.density = 1000.0;
+    c.tank_size = tank;
+    c.domain_top = headroom;
+    Box box;
+    box.hi = water;
+    c.water = { box };
+    return c;
 }
 
 // Particles of a host set on the device, with their neighbor list for radius re_over_l0 * l0; the neighbor grid

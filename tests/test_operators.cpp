@@ -166,15 +166,8 @@ TYPED_TEST( Operators, RepulsionFromAllNeighborsBesideAWall )
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        Case c;
-        c.dim = dim;
-        c.l0 = 0.01;
-        c.density = 1000.0;
-        c.tank_size = dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 };
-        c.domain_top = 0.05;
-        Box water;
-        water.hi = dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 };
-        c.water = { water };
+        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
+                                        dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
         auto h = generateParticles( c );
         const int up = dim - 1;
         const double rho_g = 1000.0 * 9.81, depth = 0.1;

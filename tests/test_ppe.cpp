@@ -114,15 +114,7 @@ TYPED_TEST( PressureSolve, AFluidParticleAmongDummiesHasZeroPressure )
 {
     using exec = TypeParam;
     using mem = test::Memory<exec>;
-    Case c;
-    c.dim = 2;
-    c.l0 = 0.01;
-    c.density = 1000.0;
-    c.tank_size = Vec3{ 0.2, 0.2, 0.0 };
-    c.domain_top = 0.1;
-    Box water;
-    water.hi = Vec3{ 0.2, 0.1, 0.0 };
-    c.water = { water };
+    const Case c = test::stillTank( 2, Vec3{ 0.2, 0.2, 0.0 }, Vec3{ 0.2, 0.1, 0.0 }, 0.1 );
     auto h = generateParticles( c );
     // The lowest dummy near the middle of the floor; the first fluid particle goes half a spacing beside and
     // above it, more than re = 2 l0 below the wall layer.
@@ -179,15 +171,8 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        Case c;
-        c.dim = dim;
-        c.l0 = 0.01;
-        c.density = 1000.0;
-        c.tank_size = dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 };
-        c.domain_top = 0.05;
-        Box water;
-        water.hi = dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 };
-        c.water = { water };
+        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
+                                        dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
         const auto h = generateParticles( c );
         auto s = toDevice<mem>( h );
         const double re = 2.5;
@@ -264,15 +249,8 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        Case c;
-        c.dim = dim;
-        c.l0 = 0.01;
-        c.density = 1000.0;
-        c.tank_size = dim == 2 ? Vec3{ 0.3, 0.3, 0.0 } : Vec3{ 0.12, 0.12, 0.15 };
-        c.domain_top = 0.1;
-        Box water;
-        water.hi = dim == 2 ? Vec3{ 0.3, 0.2, 0.0 } : Vec3{ 0.12, 0.12, 0.1 };
-        c.water = { water };
+        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.3, 0.3, 0.0 } : Vec3{ 0.12, 0.12, 0.15 },
+                                        dim == 2 ? Vec3{ 0.3, 0.2, 0.0 } : Vec3{ 0.12, 0.12, 0.1 }, 0.1 );
         auto h = generateParticles( c );
         std::mt19937 rng( 11 );
         std::uniform_real_distribution<double> jitter( -0.08 * c.l0, 0.08 * c.l0 );

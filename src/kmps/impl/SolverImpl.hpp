@@ -165,9 +165,7 @@ class Solver : public SolverBase
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
         //    warm-started from the last pressure.
-        const PressureParameters par{ c.source,          c.beta,
-                                      c.gamma,           c.surface_threshold,
-                                      c.density,         c.compressibility,
+        const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility,
                                       c.wall_surface_distance * c.l0, c.surface_density_term };
         const auto p = _s.p;
         const auto x_unknown = _p_unknowns;
