@@ -255,11 +255,14 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_EQ( stabilised.beta, paper.beta );
     const auto mixed = kmps::readCase(
         path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
-                "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false" } );
+                "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false",
+                "method.wall_clearance=0.25" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
     EXPECT_TRUE( mixed.repulsion_from_all );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
+    EXPECT_EQ( mixed.wall_clearance, 0.25 );
+    EXPECT_EQ( stabilised.wall_clearance, 0.0 );
     EXPECT_FALSE( stabilised.repulsion_from_all );
     EXPECT_EQ( stabilised.wall_surface_distance, 0.0 );
     EXPECT_TRUE( stabilised.surface_density_term );
@@ -273,7 +276,8 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.shifting=1.5", "method.shifting" },
                                         std::pair{ "method.repulsion=strong", "unknown repulsion 'strong'" },
                                         std::pair{ "method.repulsion=all", "needs method.gradient = \"corrected\"" },
-                                        std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" } } )
+                                        std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
+                                        std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {
         try
         {

@@ -261,3 +261,62 @@ TYPED_TEST( Operators, WallCollisionDistanceReachesTheMiddleOfASquareOfWallParti
             EXPECT_NEAR( w[0], gap > 0.5 ? 1.0 : 1.0 - 0.5 * ( 1.0 + e ) * 2.0, 1e-12 ) << wall << " " << gap;
         }
 }
+
+// The tank's walls hold the fluid (Update.hpp, holdInsideTank): a fluid centre closer to a wall plane than the
+// clearance, or beyond it by less than the depth, is put back at the clearance with its velocity into the wall
+// reversed with restitution e; above the side walls' top, deeper than the depth, moving away, inside the tank, or
+// not fluid, nothing changes but what the rule says.
+TYPED_TEST( Operators, TankWallsPutBackFluidThatCrossesThem )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    TankWalls w;
+    w.dim = 3;
+    w.size = Vec3{ 0.1, 0.2, 0.3 };
+    w.clearance = 0.0025;
+    w.depth = 0.01;
+    w.restitution = 0.5;
+    struct Case3
+    {
+        double x[3], u[3];
+        int type;
+        double want_x[3], want_u[3];
+        const char* what;
+    };
+    const std::vector<Case3> cases{
+        { { 0.001, 0.1, 0.1 }, { -1, 0, 0 }, Fluid, { 0.0025, 0.1, 0.1 }, { 0.5, 0, 0 }, "x = 0 wall" },
+        { { 0.0995, 0.1, 0.1 }, { 1, 0, 0 }, Fluid, { 0.0975, 0.1, 0.1 }, { -0.5, 0, 0 }, "x = size wall" },
+        { { 0.05, 0.1, -0.002 }, { 0, 0, -2 }, Fluid, { 0.05, 0.1, 0.0025 }, { 0, 0, 1 }, "floor, beyond its plane" },
+        { { 0.05, 0.2005, 0.1 }, { 0, 1, 0 }, Fluid, { 0.05, 0.1975, 0.1 }, { 0, -0.5, 0 }, "y = size wall" },
+        { { 0.001, 0.1, 0.31 }, { -1, 0, 0 }, Fluid, { 0.001, 0.1, 0.31 }, { -1, 0, 0 }, "above the walls' top" },
+        { { -0.02, 0.1, 0.1 }, { -1, 0, 0 }, Fluid, { -0.02, 0.1, 0.1 }, { -1, 0, 0 }, "deeper than the depth" },
+        { { 0.001, 0.1, 0.1 }, { 1, 0, 0 }, Fluid, { 0.0025, 0.1, 0.1 }, { 1, 0, 0 }, "moving away" },
+        { { 0.001, 0.199, 0.001 }, { -1, 1, -1 }, Fluid, { 0.0025, 0.1975, 0.0025 }, { 0.5, -0.5, 0.5 }, "corner" },
+        { { 0.05, 0.1, 0.1 }, { -1, 1, -1 }, Fluid, { 0.05, 0.1, 0.1 }, { -1, 1, -1 }, "inside" },
+        { { -0.005, 0.1, 0.1 }, { 0, 0, 0 }, Wall, { -0.005, 0.1, 0.1 }, { 0, 0, 0 }, "a wall particle" } };
+    HostParticles h;
+    h.dim = 3;
+    for ( const auto& c : cases )
+    {
+        h.x.insert( h.x.end(), c.x, c.x + 3 );
+        h.u.insert( h.u.end(), c.u, c.u + 3 );
+        h.p.push_back( 0.0 );
+        h.density.push_back( 0.0 );
+        h.type.push_back( c.type );
+        h.id.push_back( static_cast<std::int64_t>( h.id.size() ) );
+    }
+    auto s = toDevice<mem>( h );
+    holdInsideTank( exec(), w, s, s.n );
+    const HostParticles out = toHost( s, 3 );
+    for ( std::size_t i = 0; i < cases.size(); ++i )
+        for ( int a = 0; a < 3; ++a )
+        {
+            EXPECT_DOUBLE_EQ( out.x[3 * i + a], cases[i].want_x[a] ) << cases[i].what << ", axis " << a;
+            EXPECT_DOUBLE_EQ( out.u[3 * i + a], cases[i].want_u[a] ) << cases[i].what << ", axis " << a;
+        }
+    // Off (clearance 0): nothing moves.
+    w.clearance = 0.0;
+    auto t = toDevice<mem>( h );
+    holdInsideTank( exec(), w, t, t.n );
+    EXPECT_EQ( toHost( t, 3 ).x, h.x );
+}

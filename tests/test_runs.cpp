@@ -135,6 +135,63 @@ TYPED_TEST( Runs, NeighborSkinChangesOnlyRoundoff )
                  relative( result[0].p, result[1].p ) );
 }
 
+// A fluid particle alone (on the free surface: p = 0) falling onto a 3D floor over the middle of a square of wall
+// particles, and one thrown at a side wall the same way. The collision distance (0.5 l0) does not reach wall
+// particles l0/sqrt(2) and more away: with method.wall_clearance = 0 both go through the wall lattice, as fluid did
+// in the 3D dam break. With 0.25 l0 (the 3D cases' value) neither centre comes closer to a wall plane than that.
+TYPED_TEST( Runs, WallsHoldFluidBetweenWallParticles )
+{
+    for ( const double clearance : { 0.0, 0.25 } )
+    {
+        const Case c = caseFile( "still_water_3d.toml", { "method.wall_clearance=" + std::to_string( clearance ) } );
+        const HostParticles lattice = generateParticles( c );
+        HostParticles h;
+        h.dim = 3;
+        auto add = [&]( const double* x, const double* u, const int type ) {
+            h.x.insert( h.x.end(), x, x + 3 );
+            h.u.insert( h.u.end(), u, u + 3 );
+            h.type.push_back( type );
+            h.id.push_back( static_cast<std::int64_t>( h.id.size() ) );
+        };
+        const double l0 = c.l0, zero[3] = { 0.0, 0.0, 0.0 };
+        // Over the middle of the floor's square around (8 l0, 8 l0), 0.3 l0 above its plane, falling; beside the
+        // middle of the side wall's square around (4 l0, 5 l0), 0.3 l0 from its plane, moving into it.
+        const double fall_x[3] = { 8.0 * l0, 8.0 * l0, 0.3 * l0 }, fall_u[3] = { 0.0, 0.0, -0.5 };
+        const double side_x[3] = { 0.3 * l0, 4.0 * l0, 5.0 * l0 }, side_u[3] = { -0.5, 0.0, 0.0 };
+        add( fall_x, fall_u, Fluid );
+        add( side_x, side_u, Fluid );
+        for ( int i = 0; i < lattice.size(); ++i )
+            if ( lattice.type[i] != Fluid )
+                add( &lattice.x[3 * i], zero, lattice.type[i] );
+        h.p.assign( h.size(), 0.0 );
+        h.density.assign( h.size(), 0.0 );
+        auto solver = createSolver( test::backendName<TypeParam>(), c, h );
+        double floor_min = 1.0, side_min = 1.0;
+        while ( solver->time() < 0.3 )
+        {
+            solver->step();
+            const HostParticles now = solver->snapshot();
+            for ( int i = 0; i < now.size(); ++i )
+                if ( now.id[i] == 0 )
+                    floor_min = std::min( floor_min, now.x[3 * i + 2] );
+                else if ( now.id[i] == 1 )
+                    side_min = std::min( side_min, now.x[3 * i] );
+        }
+        if ( clearance == 0.0 )
+        {
+            EXPECT_LT( floor_min, 0.0 ) << "no clearance: through the floor";
+            EXPECT_LT( side_min, 0.0 ) << "no clearance: through the side wall";
+        }
+        else
+        {
+            EXPECT_GE( floor_min, clearance * l0 - 1.0e-15 );
+            EXPECT_GE( side_min, clearance * l0 - 1.0e-15 );
+        }
+        std::printf( "wall_clearance %.2f l0: lowest %.3f l0 over the floor, nearest %.3f l0 to the side wall\n",
+                     clearance, floor_min / l0, side_min / l0 );
+    }
+}
+
 // Same backend, same thread count: the same bits, run to run.
 TYPED_TEST( Runs, BitIdenticalRunToRun )
 {

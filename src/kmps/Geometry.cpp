@@ -19,6 +19,17 @@ Box domainBox( const Case& c )
     return box;
 }
 
+TankWalls tankWalls( const Case& c )
+{
+    TankWalls w;
+    w.dim = c.dim;
+    w.size = c.tank_size;
+    w.clearance = c.wall_clearance * c.l0;
+    w.depth = c.l0;
+    w.restitution = c.restitution;
+    return w;
+}
+
 HostParticles generateParticles( const Case& c )
 {
     HostParticles h;

@@ -1,7 +1,9 @@
 #pragma once
 // Stage 5, velocity and position update: the explicit prediction (viscosity, Eq. 6, and gravity), the optional
-// collision model, and the correction by the pressure gradient (stage 4, Eq. 5). Also the time step. Each works on
+// collision model, the correction by the pressure gradient (stage 4, Eq. 5) and the tank's walls holding the
+// fluid (not in the paper). Also the time step. Each works on
 // particles [0, rows): the solver keeps the fluid first, so rows is the fluid count (non-fluid rows are skipped).
+#include <kmps/Geometry.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Operators.hpp>
@@ -140,6 +142,53 @@ void correct( const ExecutionSpace& space, const Operator& op, const double dens
                 const double du = -f * grad_p( i, a );
                 u( i, a ) += du;
                 x( i, a ) += dt * du;
+            }
+        } );
+}
+
+// 5d (not in the paper; `method.wall_clearance`). The particles of the wall layers stand on a lattice: a fluid
+// particle over the middle of a square of them (3D) is l0/sqrt(2) from each, beyond the collision distance, and
+// one that has lost its pressure (at the tip of a front, p = 0) sinks through. The walls are planes that the
+// geometry knows: a fluid particle whose centre has come closer to one than `clearance`, or gone beyond it by less
+// than `depth` (one step's travel is at most courant l0), is put back at `clearance` from it, and its velocity
+// into the wall is reversed with restitution e. A particle deeper in a wall (one that came over its top) is left
+// as it is. In a tank at rest and in a dam break's flow the centres stay about l0/2 from the walls, so the rule
+// acts only on particles that are leaving.
+template <class ExecutionSpace, class MemorySpace>
+void holdInsideTank( const ExecutionSpace& space, const TankWalls& walls, Particles<MemorySpace>& s, const int rows )
+{
+    if ( walls.clearance <= 0.0 )
+        return;
+    ScopedRegion region( "kmps::update::walls" );
+    const auto x = s.x;
+    const auto u = s.u;
+    const auto type = s.type;
+    const int dim = walls.dim, up = dim - 1;
+    const double c = walls.clearance, depth = walls.depth, e = walls.restitution;
+    const double top = walls.size[up];
+    const double hi[3] = { walls.size[0] - c, walls.size[1] - c, walls.size[2] - c };
+    Kokkos::parallel_for(
+        "kmps::update::walls", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ), KOKKOS_LAMBDA( const int i ) {
+            if ( type( i ) != Fluid )
+                return;
+            for ( int d = 0; d < dim; ++d )
+            {
+                // The side walls reach up to the tank's top; the floor spans the tank.
+                if ( d != up && !( x( i, up ) < top ) )
+                    continue;
+                const double xd = x( i, d );
+                if ( xd < c && xd > c - depth )
+                {
+                    x( i, d ) = c;
+                    if ( u( i, d ) < 0.0 )
+                        u( i, d ) *= -e;
+                }
+                else if ( d != up && xd > hi[d] && xd < hi[d] + depth )
+                {
+                    x( i, d ) = hi[d];
+                    if ( u( i, d ) > 0.0 )
+                        u( i, d ) *= -e;
+                }
             }
         } );
 }

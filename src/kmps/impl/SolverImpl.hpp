@@ -220,6 +220,7 @@ class Solver : public SolverBase
             // Eq. 5 at x*, where n* kept the weights of the same list.
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
                      c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all );
+            holdInsideTank( space, tankWalls( c ), _s, fluid );
         } );
 
         _time += dt;
@@ -240,6 +241,7 @@ class Solver : public SolverBase
                 const ShiftingParameters shifting{ c.shifting, _shifting_stiffness, _op_pressure.re,
                                                    c.shifting_max_shift * c.l0, _op_pressure, c.surface_threshold };
                 shiftParticles( space, shifting, _s, _list_pressure, _du, fluid );
+                holdInsideTank( space, tankWalls( c ), _s, fluid );
             } );
             timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
         }

@@ -608,6 +608,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
     c.wall_collision_distance = in.number( "method.wall_collision_distance", c.collision_distance );
     c.restitution = in.number( "method.restitution", c.restitution );
+    c.wall_clearance = in.number( "method.wall_clearance", c.wall_clearance );
     c.shifting = in.number( "method.shifting", c.shifting );
     c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
@@ -773,6 +774,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.collision_distance", c.collision_distance, 0.0, 1.0 );
     within( "method.wall_collision_distance", c.wall_collision_distance, 0.0, 1.0 );
     within( "method.restitution", c.restitution, 0.0, 1.0 );
+    within( "method.wall_clearance", c.wall_clearance, 0.0, 0.5 );
     within( "method.shifting", c.shifting, 0.0, 1.0 );
     within( "method.shifting_max_shift", c.shifting_max_shift, 0.0, 0.5 );
     if ( c.compressibility < 0.0 )
@@ -1146,6 +1148,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "collision_distance", c.collision_distance },
                                      { "wall_collision_distance", c.wall_collision_distance },
                                      { "restitution", c.restitution },
+                                     { "wall_clearance", c.wall_clearance },
                                      { "shifting", c.shifting },
                                      { "shifting_max_shift", c.shifting_max_shift },
                                      { "reorder_interval", c.reorder_interval },

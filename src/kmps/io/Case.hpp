@@ -102,6 +102,9 @@ struct Case
     // through the wall (see README).
     double wall_collision_distance = 0.5;
     double restitution = 0.2;
+    // In l0 (not in the paper; 0: off): fluid centres are held at least this far inside the tank's wall planes
+    // (Update.hpp, holdInsideTank), so that no fluid sinks through the wall lattice (see README).
+    double wall_clearance = 0.0;
     // Particle shifting (Shifting.hpp), not in the paper: the fraction of a particle's offset from a uniform
     // arrangement removed per step (0: off), each shift at most shifting_max_shift l0.
     double shifting = 0.0;

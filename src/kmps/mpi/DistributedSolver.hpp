@@ -250,6 +250,7 @@ class DistributedSolver : public SolverBase
         timed( _times.update, [&] {
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluidRows(),
                      c.gradient == GradientKind::Corrected, system.column_of, {}, c.repulsion_from_all );
+            holdInsideTank( space, tankWalls( c ), _s, fluidRows() );
         } );
         _time += dt;
         ++_step;
