@@ -152,8 +152,8 @@ void correct( const ExecutionSpace& space, const Operator& op, const double dens
 // geometry knows: a fluid particle whose centre has come closer to one than `clearance`, or gone beyond it by less
 // than `depth` (one step's travel is at most courant l0), is put back at `clearance` from it, and its velocity
 // into the wall is reversed with restitution e. A particle deeper in a wall (one that came over its top) is left
-// as it is. In a tank at rest and in a dam break's flow the centres stay about l0/2 from the walls, so the rule
-// acts only on particles that are leaving.
+// as it is. Fluid beside a wall keeps its centres about l0/2 from it; the rule acts where particles come much
+// closer: the tip of a front sinking onto the floor, fluid pressed into a wall at an impact.
 template <class ExecutionSpace, class MemorySpace>
 void holdInsideTank( const ExecutionSpace& space, const TankWalls& walls, Particles<MemorySpace>& s, const int rows )
 {
