@@ -6,9 +6,11 @@
 
 #include "Harness.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <type_traits>
 #include <utility>
 
 using namespace kmps;
@@ -221,6 +223,91 @@ TYPED_TEST( Surface, BlockOfParticles )
         EXPECT_NEAR( test::toHostView( c )( 0 ), 1.0, 0.03 ) << dim << "D";
 #ifdef KOKKOS_ENABLE_SERIAL
         expectSameMesh( m, createSurfaceExtractor( "serial", p )->extract( h ) );
+#endif
+    }
+}
+
+// The colour field of a disordered cloud (300 particles in a box, binned over the box as the extractor bins them)
+// at every node of a grid that reaches a kernel radius and more beyond the particles on every side, against the sum over all particles node by node: the bins and rows must lose no particle and count none
+// twice. Bit-equal across backends (each node sums in bin order).
+TYPED_TEST( Surface, ColorFieldAgainstDirectSum )
+{
+    using Mem = test::Memory<TypeParam>;
+    for ( const int dim : { 2, 3 } )
+    {
+        const double l0 = 0.01, R = 2 * l0;
+        const int count = 300;
+        Kokkos::View<double* [3], Mem> x( "x", count );
+        auto xh = Kokkos::create_mirror_view( x );
+        unsigned state = 12345u;
+        auto uniform = [&state]() {
+            state = state * 1664525u + 1013904223u;
+            return ( state >> 8 ) * ( 1.0 / 16777216.0 );
+        };
+        for ( int p = 0; p < count; ++p )
+            for ( int d = 0; d < 3; ++d )
+                xh( p, d ) = d < dim ? 0.1 * uniform() : 0.0;
+        Kokkos::deep_copy( x, xh );
+        surface::Grid g;
+        g.dim = dim;
+        g.h = 0.4 * l0;
+        for ( int d = 0; d < dim; ++d )
+        {
+            g.origin[d] = -R - g.h;
+            g.n[d] = static_cast<int>( ( 0.1 + 2 * ( R + g.h ) ) / g.h ) + 1;
+        }
+        surface::Bins<Mem> bins;
+        bins.size = 0.5 * R;
+        for ( int d = 0; d < 3; ++d )
+        {
+            bins.origin[d] = 0.0;
+            bins.n[d] = d < dim ? static_cast<int>( 0.1 / bins.size ) + 1 : 1;
+        }
+        surface::binParticles( TypeParam(), x, count, bins );
+        Kokkos::View<double*, Mem> c( "c", g.nodes() );
+        const double norm = surface::colorNormalization( dim, l0, R );
+        surface::colorField( TypeParam(), g, x, bins, R, norm, c );
+        const auto ch = test::toHostView( c );
+        double worst = 0.0, largest = 0.0;
+        for ( long node = 0; node < g.nodes(); ++node )
+        {
+            const long i = node % g.n[0], j = ( node / g.n[0] ) % g.n[1], k = node / ( long( g.n[0] ) * g.n[1] );
+            const double at[3] = { g.origin[0] + i * g.h, g.origin[1] + j * g.h, dim == 3 ? g.origin[2] + k * g.h : 0.0 };
+            double sum = 0.0;
+            for ( int p = 0; p < count; ++p )
+            {
+                double r2 = 0.0;
+                for ( int d = 0; d < 3; ++d )
+                    r2 += ( xh( p, d ) - at[d] ) * ( xh( p, d ) - at[d] );
+                if ( r2 < R * R )
+                    sum += surface::wendlandC2( std::sqrt( r2 ) / R );
+            }
+            worst = std::max( worst, std::abs( ch( node ) - norm * sum ) );
+            largest = std::max( largest, norm * sum );
+        }
+        EXPECT_GT( largest, 0.5 ) << dim << "D: the cloud must fill some of the grid";
+        EXPECT_LT( worst, 1e-12 ) << dim << "D";
+#ifdef KOKKOS_ENABLE_SERIAL
+        if constexpr ( !std::is_same_v<TypeParam, Kokkos::Serial> )
+        {
+            auto xs = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), x );
+            Kokkos::View<double* [3], Kokkos::HostSpace> xserial( "xs", count );
+            Kokkos::deep_copy( xserial, xs );
+            surface::Bins<Kokkos::HostSpace> sbins;
+            sbins.size = bins.size;
+            for ( int d = 0; d < 3; ++d )
+            {
+                sbins.origin[d] = bins.origin[d];
+                sbins.n[d] = bins.n[d];
+            }
+            surface::binParticles( Kokkos::Serial(), xserial, count, sbins );
+            Kokkos::View<double*, Kokkos::HostSpace> cs( "cs", g.nodes() );
+            surface::colorField( Kokkos::Serial(), g, xserial, sbins, R, norm, cs );
+            int differ = 0;
+            for ( long node = 0; node < g.nodes(); ++node )
+                differ += cs( node ) != ch( node );
+            EXPECT_EQ( differ, 0 ) << dim << "D: the colour field differs from the Serial backend's";
+        }
 #endif
     }
 }

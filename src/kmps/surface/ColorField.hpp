@@ -111,7 +111,10 @@ void binParticles( const ExecutionSpace& space, const Kokkos::View<double* [3], 
 }
 
 // c at every node of `grid` from the binned particles: each node visits the bins its kernel's bounding box overlaps,
-// one contiguous x-row of bins at a time.
+// one contiguous x-row of bins at a time, and sums over their particles in bin order. The kernel runs over rows of
+// nodes along x (the bin rows a node visits are its row's), reading the particles' coordinates copied in bin order
+// (contiguous for a row of bins), in bin order, so every node sums in one order on every backend and thread count. The rows are handed out
+// dynamically: the water fills the lower rows of its box, so an even split of the rows left one thread the work.
 template <class ExecutionSpace, class MemorySpace>
 void colorField( const ExecutionSpace& space, const Grid& grid, const Kokkos::View<double* [3], MemorySpace>& x,
                  const Bins<MemorySpace>& bins, const double radius, const double normalization,
@@ -120,19 +123,30 @@ void colorField( const ExecutionSpace& space, const Grid& grid, const Kokkos::Vi
     ScopedRegion region( "kmps::surface::color_field" );
     const auto offsets = bins.offsets;
     const auto index = bins.index;
+    const int count = static_cast<int>( index.extent( 0 ) );
+    // The coordinates in bin order.
+    Kokkos::View<double* [3], Kokkos::LayoutLeft, MemorySpace> xs(
+        Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::surface::binned_position" ), count );
+    Kokkos::parallel_for(
+        "kmps::surface::color_field::gather", Kokkos::RangePolicy<ExecutionSpace>( space, 0, count ),
+        KOKKOS_LAMBDA( const int q ) {
+            const int p = index( q );
+            for ( int d = 0; d < 3; ++d )
+                xs( q, d ) = x( p, d );
+        } );
     const double b0 = bins.origin[0], b1 = bins.origin[1], b2 = bins.origin[2], inv = 1.0 / bins.size;
     const int m0 = bins.n[0], m1 = bins.n[1], m2 = bins.n[2];
     const double g0 = grid.origin[0], g1 = grid.origin[1], g2 = grid.origin[2], h = grid.h;
     const int n0 = grid.n[0], n1 = grid.n[1];
+    const int rows = grid.n[1] * grid.n[2];
     const bool three = grid.dim == 3;
     const double R = radius, R2 = radius * radius, invR = 1.0 / radius, norm = normalization;
     Kokkos::parallel_for(
-        "kmps::surface::color_field", Kokkos::RangePolicy<ExecutionSpace>( space, 0, grid.nodes() ),
-        KOKKOS_LAMBDA( const long node ) {
-            const int i = static_cast<int>( node % n0 );
-            const int j = static_cast<int>( ( node / n0 ) % n1 );
-            const int k = static_cast<int>( node / ( long( n0 ) * n1 ) );
-            const double px = g0 + i * h, py = g1 + j * h, pz = three ? g2 + k * h : 0.0;
+        "kmps::surface::color_field",
+        Kokkos::RangePolicy<ExecutionSpace, Kokkos::Schedule<Kokkos::Dynamic>>( space, 0, rows ).set_chunk_size( 1 ),
+        KOKKOS_LAMBDA( const int row ) {
+            const int j = row % n1, k = row / n1;
+            const double py = g1 + j * h, pz = three ? g2 + k * h : 0.0;
             // Bins overlapped by [p - R, p + R] on one axis, clipped to the bin grid (empty when outside).
             auto range = [&]( double v, double o, int m, int& lo, int& hi ) {
                 const double a = ( v - R - o ) * inv, b = ( v + R - o ) * inv;
@@ -141,27 +155,34 @@ void colorField( const ExecutionSpace& space, const Grid& grid, const Kokkos::Vi
                 if ( b < 0.0 )
                     hi = -1;
             };
-            int i0, i1, j0, j1, k0 = 0, k1 = 0;
-            range( px, b0, m0, i0, i1 );
+            int j0, j1, k0 = 0, k1 = 0;
             range( py, b1, m1, j0, j1 );
             if ( three )
                 range( pz, b2, m2, k0, k1 );
-            double sum = 0.0;
-            for ( int bk = k0; bk <= k1; ++bk )
-                for ( int bj = j0; bj <= j1; ++bj )
-                {
-                    const int row = m0 * ( bj + m1 * bk );
-                    const int end = i1 >= i0 ? offsets( row + i1 + 1 ) : 0;
-                    for ( int q = i1 >= i0 ? offsets( row + i0 ) : 0; q < end; ++q )
+            const double* const xs0 = &xs( 0, 0 );
+            const double* const xs1 = &xs( 0, 1 );
+            const double* const xs2 = &xs( 0, 2 );
+            for ( int i = 0; i < n0; ++i )
+            {
+                const double px = g0 + i * h;
+                int i0, i1;
+                range( px, b0, m0, i0, i1 );
+                double sum = 0.0;
+                for ( int bk = k0; bk <= k1; ++bk )
+                    for ( int bj = j0; bj <= j1; ++bj )
                     {
-                        const int p = index( q );
-                        const double dx = x( p, 0 ) - px, dy = x( p, 1 ) - py, dz = x( p, 2 ) - pz;
-                        const double r2 = dx * dx + dy * dy + dz * dz;
-                        if ( r2 < R2 )
-                            sum += wendlandC2( math::sqrt( r2 ) * invR );
+                        const int brow = m0 * ( bj + m1 * bk );
+                        const int end = i1 >= i0 ? offsets( brow + i1 + 1 ) : 0;
+                        for ( int q = i1 >= i0 ? offsets( brow + i0 ) : 0; q < end; ++q )
+                        {
+                            const double dx = xs0[q] - px, dy = xs1[q] - py, dz = xs2[q] - pz;
+                            const double r2 = dx * dx + dy * dy + dz * dz;
+                            if ( r2 < R2 )
+                                sum += wendlandC2( math::sqrt( r2 ) * invR );
+                        }
                     }
-                }
-            c( node ) = norm * sum;
+                c( i + n0 * static_cast<long>( row ) ) = norm * sum;
+            }
         } );
 }
 

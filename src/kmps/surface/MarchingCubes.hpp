@@ -72,15 +72,30 @@ SurfaceMesh isoSurface( const ExecutionSpace& space, const Grid& grid, const Kok
         next = node + ( a == 0 ? 1 : a == 1 ? n0 : n0 * n1 );
         return ( f( node ) > iso ) != ( f( next ) > iso );
     };
+    // By rows of nodes along x: a row's edges are consecutive (e = dim (i + n0 row) + a), so a scan over the rows,
+    // each counting its own in order, numbers the vertices as a scan over the edges would, without the divisions
+    // that take a node's (i, j, k) apart.
+    const int node_rows = n1 * n2;
     int nvertices = 0;
     Kokkos::parallel_scan(
-        "kmps::surface::marching::edge_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, nedges ),
-        KOKKOS_LAMBDA( const int e, int& sum, const bool final ) {
-            int a = 0, next = 0;
-            const bool c = crossed( e, a, next );
-            if ( final )
-                vertex_of( e ) = c ? sum : -1;
-            sum += c ? 1 : 0;
+        "kmps::surface::marching::edge_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, node_rows ),
+        KOKKOS_LAMBDA( const int row, int& sum, const bool final ) {
+            const int j = row % n1, k = row / n1;
+            const bool up1 = j + 1 < n1, up2 = k + 1 < n2;
+            const long first = long( n0 ) * row;
+            for ( int i = 0; i < n0; ++i )
+            {
+                const long node = first + i;
+                const bool in = f( node ) > iso;
+                for ( int a = 0; a < dim; ++a )
+                {
+                    const bool has = a == 0 ? i + 1 < n0 : a == 1 ? up1 : up2;
+                    const bool c = has && ( in != ( f( node + ( a == 0 ? 1 : a == 1 ? n0 : long( n0 ) * n1 ) ) > iso ) );
+                    if ( final )
+                        vertex_of( dim * node + a ) = c ? sum : -1;
+                    sum += c ? 1 : 0;
+                }
+            }
         },
         nvertices );
 
@@ -148,23 +163,31 @@ SurfaceMesh isoSurface( const ExecutionSpace& space, const Grid& grid, const Kok
         const int i = cell % c0, j = ( cell / c0 ) % c1, k = cell / ( c0 * c1 );
         return i + n0 * ( j + n1 * k );
     };
+    // By rows of cells along x, as the edges above.
+    const int cell_rows = c1 * ( dim == 3 ? n2 - 1 : 1 );
     int ncells_out = 0;
     Kokkos::parallel_scan(
-        "kmps::surface::marching::cell_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, ncells ),
-        KOKKOS_LAMBDA( const int cell, int& sum, const bool final ) {
-            const int base = baseNode( cell );
-            int pattern = 0;
-            for ( int c = 0; c < corners; ++c )
+        "kmps::surface::marching::cell_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, cell_rows ),
+        KOKKOS_LAMBDA( const int row, int& sum, const bool final ) {
+            const int j = row % c1, k = row / c1;
+            const long base_row = long( n0 ) * ( j + long( n1 ) * k );
+            for ( int i = 0; i < c0; ++i )
             {
-                const int m = base + ( c & 1 ) + n0 * ( ( c >> 1 ) & 1 ) + n0 * n1 * ( ( c >> 2 ) & 1 );
-                pattern |= ( f( m ) > iso ? 1 : 0 ) << c;
+                const long base = base_row + i;
+                int pattern = 0;
+                for ( int c = 0; c < corners; ++c )
+                {
+                    const long m = base + ( c & 1 ) + n0 * ( ( c >> 1 ) & 1 ) + long( n0 ) * n1 * ( ( c >> 2 ) & 1 );
+                    pattern |= ( f( m ) > iso ? 1 : 0 ) << c;
+                }
+                const int cell = i + c0 * row;
+                if ( final )
+                {
+                    first( cell ) = sum;
+                    pattern_of( cell ) = static_cast<unsigned char>( pattern );
+                }
+                sum += count( pattern );
             }
-            if ( final )
-            {
-                first( cell ) = sum;
-                pattern_of( cell ) = static_cast<unsigned char>( pattern );
-            }
-            sum += count( pattern );
         },
         ncells_out );
     Kokkos::View<int*, MemorySpace> cells( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::surface::cells" ),
