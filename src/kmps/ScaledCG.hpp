@@ -302,44 +302,125 @@ class ScaledCG
             KOKKOS_LAMBDA( const member& ){}, Kokkos::ParallelForTag() );
         sliceRows( space, A, team_size );
         const SlicedRows<MemorySpace> sliced = _sliced;
-        const auto body = KOKKOS_LAMBDA( const member& team )
+        if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
         {
-            double rz = rz_start, residual = residual_start;
-            int iterations = 0;
-            while ( residual > tolerance && iterations < max_iterations )
+            // The stamps of the team's meeting points (below), zeroed for this solve.
+            const int slots = meeting_points * team_size;
+            if ( static_cast<int>( _stamps.extent( 0 ) ) < slot_ints * slots )
             {
-                // q = A p by slices, and p.Ap: each thread takes its part (the rows a team-level loop over the
-                // rows gives it) and adds p_i q_i in row order, as cgProductRow's loop would.
-                double pAp = 0.0;
-                Kokkos::parallel_reduce(
-                    Kokkos::TeamThreadRange( team, sliced.parts ),
-                    [&]( const int part, double& sum ) {
-                        for ( int c = part * sliced.slices_per_part; c < ( part + 1 ) * sliced.slices_per_part; ++c )
-                            cgProductSlice( sliced, p, q, c, sum );
-                    },
-                    Kokkos::Sum<double>( pAp ) );
-                if ( !( pAp > 0.0 ) )
-                    break;
-                const double alpha = rz / pAp;
-                SumPair next;
-                Kokkos::parallel_reduce(
-                    Kokkos::TeamThreadRange( team, n ),
-                    [&]( const int i, SumPair& sums ) { cgUpdateRow( x, r, p, q, dinv, alpha, i, sums ); },
-                    Kokkos::Sum<SumPair>( next ) );
-                const double beta = next.first / rz;
-                Kokkos::parallel_for( Kokkos::TeamThreadRange( team, n ),
-                                      [&]( const int i ) { cgDirectionRow( p, r, dinv, beta, i ); } );
-                team.team_barrier();
-                rz = next.first;
-                ++iterations;
-                residual = math::sqrt( next.second ) / bnorm;
+                _stamps = Kokkos::View<int*, MemorySpace>( "kmps::ppe::cg::stamps", slot_ints * slots );
+                _posted = Kokkos::View<double*, MemorySpace>( "kmps::ppe::cg::posted", slot_doubles * slots );
             }
-            Kokkos::single( Kokkos::PerTeam( team ), [&]() {
-                result( 0 ) = iterations;
-                result( 1 ) = residual;
-            } );
-        };
-        Kokkos::parallel_for( "kmps::ppe::cg::single_launch", policy( space, 1, team_size ), body );
+            Kokkos::deep_copy( space, _stamps, 0 );
+            const auto stamps = _stamps;
+            const auto posted = _posted;
+            const auto body = KOKKOS_LAMBDA( const member& team )
+            {
+                double rz = rz_start, residual = residual_start;
+                int iterations = 0;
+                // On a CPU the threads meet through slots of their own: a thread posts its partial sums and a
+                // stamp (the iteration) into its slot, then waits until every slot of that point carries the stamp
+                // and adds the partial sums in thread order (as Kokkos' team reduction joins them: the same bits).
+                // Each thread spins on plain loads of the other's stamps, where Kokkos' team barrier polls with
+                // atomic updates and pauses; on this project's 2-core machine the three meetings of an iteration
+                // took most of the time the second thread saved (README, Performance). The three points have slots
+                // of their own, so a thread that runs ahead never overwrites a sum another has yet to read.
+                const int rank = team.team_rank(), size = team.team_size();
+                const int chunk = ( n + size - 1 ) / size;
+                const int row_begin = chunk * rank < n ? chunk * rank : n;
+                const int row_end = row_begin + chunk < n ? row_begin + chunk : n;
+                const auto meet = [&]( const int point, const int stamp, const double a, const double b,
+                                       SumPair& total ) {
+                    double* const mine = posted.data() + slot_doubles * ( point * size + rank );
+                    mine[0] = a;
+                    mine[1] = b;
+                    Kokkos::memory_fence(); // the sums before the stamp
+                    *static_cast<volatile int*>( stamps.data() + slot_ints * ( point * size + rank ) ) = stamp;
+                    for ( int t = 0; t < size; ++t )
+                    {
+                        const volatile int* const theirs = stamps.data() + slot_ints * ( point * size + t );
+                        while ( *theirs < stamp )
+                        {
+                        }
+                        Kokkos::memory_fence(); // the stamp before the sums
+                        const double* const sums = posted.data() + slot_doubles * ( point * size + t );
+                        total.first = t == 0 ? sums[0] : total.first + sums[0];
+                        total.second = t == 0 ? sums[1] : total.second + sums[1];
+                    }
+                };
+                while ( residual > tolerance && iterations < max_iterations )
+                {
+                    const int stamp = iterations + 1;
+                    double part_pAp = 0.0;
+                    for ( int c = rank * sliced.slices_per_part; c < ( rank + 1 ) * sliced.slices_per_part; ++c )
+                        cgProductSlice( sliced, p, q, c, part_pAp );
+                    SumPair pAp;
+                    meet( 0, stamp, part_pAp, 0.0, pAp );
+                    if ( !( pAp.first > 0.0 ) )
+                        break;
+                    const double alpha = rz / pAp.first;
+                    SumPair part, next;
+                    for ( int i = row_begin; i < row_end; ++i )
+                        cgUpdateRow( x, r, p, q, dinv, alpha, i, part );
+                    meet( 1, stamp, part.first, part.second, next );
+                    const double beta = next.first / rz;
+                    for ( int i = row_begin; i < row_end; ++i )
+                        cgDirectionRow( p, r, dinv, beta, i );
+                    SumPair none;
+                    meet( 2, stamp, 0.0, 0.0, none );
+                    rz = next.first;
+                    ++iterations;
+                    residual = math::sqrt( next.second ) / bnorm;
+                }
+                Kokkos::single( Kokkos::PerTeam( team ), [&]() {
+                    result( 0 ) = iterations;
+                    result( 1 ) = residual;
+                } );
+            };
+            Kokkos::parallel_for( "kmps::ppe::cg::single_launch", policy( space, 1, team_size ), body );
+        }
+        else
+        {
+            const auto body = KOKKOS_LAMBDA( const member& team )
+            {
+                double rz = rz_start, residual = residual_start;
+                int iterations = 0;
+                while ( residual > tolerance && iterations < max_iterations )
+                {
+                    // q = A p by slices, and p.Ap: each thread takes its part (the rows a team-level loop over
+                    // the rows gives it) and adds p_i q_i in row order, as cgProductRow's loop would.
+                    double pAp = 0.0;
+                    Kokkos::parallel_reduce(
+                        Kokkos::TeamThreadRange( team, sliced.parts ),
+                        [&]( const int part, double& sum ) {
+                            for ( int c = part * sliced.slices_per_part; c < ( part + 1 ) * sliced.slices_per_part;
+                                  ++c )
+                                cgProductSlice( sliced, p, q, c, sum );
+                        },
+                        Kokkos::Sum<double>( pAp ) );
+                    if ( !( pAp > 0.0 ) )
+                        break;
+                    const double alpha = rz / pAp;
+                    SumPair next;
+                    Kokkos::parallel_reduce(
+                        Kokkos::TeamThreadRange( team, n ),
+                        [&]( const int i, SumPair& sums ) { cgUpdateRow( x, r, p, q, dinv, alpha, i, sums ); },
+                        Kokkos::Sum<SumPair>( next ) );
+                    const double beta = next.first / rz;
+                    Kokkos::parallel_for( Kokkos::TeamThreadRange( team, n ),
+                                          [&]( const int i ) { cgDirectionRow( p, r, dinv, beta, i ); } );
+                    team.team_barrier();
+                    rz = next.first;
+                    ++iterations;
+                    residual = math::sqrt( next.second ) / bnorm;
+                }
+                Kokkos::single( Kokkos::PerTeam( team ), [&]() {
+                    result( 0 ) = iterations;
+                    result( 1 ) = residual;
+                } );
+            };
+            Kokkos::parallel_for( "kmps::ppe::cg::single_launch", policy( space, 1, team_size ), body );
+        }
         const auto host = Kokkos::create_mirror_view_and_copy( Kokkos::HostSpace(), _result );
         info.iterations = static_cast<int>( host( 0 ) );
         info.residual = host( 1 );
@@ -430,6 +511,11 @@ class ScaledCG
     vector _r, _z, _p, _q, _dinv;
     Kokkos::View<double*, MemorySpace> _result;
     SlicedRows<MemorySpace> _sliced;
+    // The single-launch CG's meeting points on a CPU: per point and thread a stamp and two partial sums, each slot a
+    // cache line of its own.
+    static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8;
+    Kokkos::View<int*, MemorySpace> _stamps;
+    Kokkos::View<double*, MemorySpace> _posted;
 };
 
 } // namespace kmps
