@@ -19,8 +19,10 @@
 #include <KokkosSparse_CrsMatrix.hpp>
 #include <KokkosSparse_spmv.hpp>
 
+#include <chrono>
 #include <cmath>
 #include <string>
+#include <thread>
 
 namespace kmps
 {
@@ -339,9 +341,14 @@ class ScaledCG
                     for ( int t = 0; t < size; ++t )
                     {
                         const volatile int* const theirs = stamps.data() + slot_ints * ( point * size + t );
-                        while ( *theirs < stamp )
-                        {
-                        }
+                        for ( int polls = 0; *theirs < stamp; ++polls )
+                            if ( polls >= spin_polls )
+                            {
+                                // More threads than free cores: the one awaited may not be running at all.
+#if !defined( __CUDA_ARCH__ )
+                                std::this_thread::sleep_for( std::chrono::microseconds( 1 ) );
+#endif
+                            }
                         Kokkos::memory_fence(); // the stamp before the sums
                         const double* const sums = posted.data() + slot_doubles * ( point * size + t );
                         total.first = t == 0 ? sums[0] : total.first + sums[0];
@@ -513,7 +520,10 @@ class ScaledCG
     SlicedRows<MemorySpace> _sliced;
     // The single-launch CG's meeting points on a CPU: per point and thread a stamp and two partial sums, each slot a
     // cache line of its own.
-    static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8;
+    // A thread that has waited so many polls (some microseconds) sleeps between polls, so that threads beyond the
+    // free cores (several runs at once, a busy machine) still come round: two 2-thread runs at once on 2 cores took
+    // 1.8 times as long with a plain spin, and 10 times with a yield every 2^14 polls, as with Kokkos' barrier.
+    static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8, spin_polls = 1 << 12;
     Kokkos::View<int*, MemorySpace> _stamps;
     Kokkos::View<double*, MemorySpace> _posted;
 };
