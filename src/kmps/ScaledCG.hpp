@@ -522,7 +522,7 @@ class ScaledCG
     // cache line of its own.
     // A thread that has waited so many polls (some microseconds) sleeps between polls, so that threads beyond the
     // free cores (several runs at once, a busy machine) still come round: two 2-thread runs at once on 2 cores took
-    // 1.8 times as long with a plain spin, and 10 times with a yield every 2^14 polls, as with Kokkos' barrier.
+    // 6.5-9.3 s with a plain spin and 53-56 s with a yield every 2^14 polls, 4.0-5.2 s with the sleep (README).
     static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8, spin_polls = 1 << 12;
     Kokkos::View<int*, MemorySpace> _stamps;
     Kokkos::View<double*, MemorySpace> _posted;
