@@ -113,8 +113,8 @@ void binParticles( const ExecutionSpace& space, const Kokkos::View<double* [3], 
 // c at every node of `grid` from the binned particles: each node visits the bins its kernel's bounding box overlaps,
 // one contiguous x-row of bins at a time, and sums over their particles in bin order. The kernel runs over rows of
 // nodes along x (the bin rows a node visits are its row's), reading the particles' coordinates copied in bin order
-// (contiguous for a row of bins), in bin order, so every node sums in one order on every backend and thread count. The rows are handed out
-// dynamically: the water fills the lower rows of its box, so an even split of the rows left one thread the work.
+// (contiguous for a row of bins), so every node sums in one order on every backend and thread count. The rows are
+// handed out dynamically: the water fills the lower rows of its box, so an even split left one thread the work.
 template <class ExecutionSpace, class MemorySpace>
 void colorField( const ExecutionSpace& space, const Grid& grid, const Kokkos::View<double* [3], MemorySpace>& x,
                  const Bins<MemorySpace>& bins, const double radius, const double normalization,
