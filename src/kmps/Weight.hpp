@@ -83,7 +83,8 @@ double logOfPositive( const double x )
 // The log weight of a squared distance, without a branch: 0.5 log(re^2 / r^2) for r < re (r2 floored), else 0. On a
 // CPU with AVX2 the inlined log above, which a loop over a row vectorizes, as -0.5 log(r^2 / re^2) with 1 / re^2
 // taken once (a product for a quotient: the division was half the cost of the weight); elsewhere (GPUs, older
-// CPUs, where it would not pay) the math library's.
+// CPUs, where it would not pay) the math library's. GCC moves the log under the r2 < re2 branch; it vectorizes
+// that with AVX2 only under -fno-trapping-math (CMakeLists.txt), with AVX-512 also without.
 KOKKOS_INLINE_FUNCTION
 double logWeightOfSquared( const double r2, const double re2, const double floor2 )
 {
