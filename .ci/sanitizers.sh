@@ -14,5 +14,5 @@ cmake --build build-asan -j "$(nproc)" >build-asan/build.log 2>&1 || { tail -n 4
 # Leaks: the MPI library that hypre brings and libgomp's thread pool keep allocations to exit by design.
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-(cd build-asan && ctest --output-on-failure -j 1)
+(cd build-asan && ctest --output-on-failure -j "$(nproc)")
 echo "sanitizers: ASan + UBSan clean (the whole ctest in build-asan)"

@@ -341,14 +341,9 @@ class ScaledCG
                     for ( int t = 0; t < size; ++t )
                     {
                         const volatile int* const theirs = stamps.data() + slot_ints * ( point * size + t );
-                        for ( int polls = 0; *theirs < stamp; ++polls )
-                            if ( polls >= spin_polls )
-                            {
-                                // More threads than free cores: the one awaited may not be running at all.
 #if !defined( __CUDA_ARCH__ )
-                                std::this_thread::sleep_for( std::chrono::microseconds( 1 ) );
+                        awaitStamp( theirs, stamp );
 #endif
-                            }
                         Kokkos::memory_fence(); // the stamp before the sums
                         const double* const sums = posted.data() + slot_doubles * ( point * size + t );
                         total.first = t == 0 ? sums[0] : total.first + sums[0];
@@ -520,10 +515,30 @@ class ScaledCG
     SlicedRows<MemorySpace> _sliced;
     // The single-launch CG's meeting points on a CPU: per point and thread a stamp and two partial sums, each slot a
     // cache line of its own.
-    // A thread that has waited so many polls (some microseconds) sleeps between polls, so that threads beyond the
-    // free cores (several runs at once, a busy machine) still come round: two 2-thread runs at once on 2 cores took
-    // 6.5-9.3 s with a plain spin and 53-56 s with a yield every 2^14 polls, 4.0-5.2 s with the sleep (README).
-    static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8, spin_polls = 1 << 12;
+    static constexpr int meeting_points = 3, slot_ints = 16, slot_doubles = 8;
+
+    // Waits until *stamp reaches `value` (another thread of the team posts it). It spins on plain loads for up to
+    // spin_budget, then sleeps between polls, so that threads beyond the free cores (several runs at once, a busy
+    // machine) still come round. A sleep, however short asked, lasts some 60 us on Linux (its timer slack): a
+    // budget of polls (4,096, a few microseconds) sent the threads of a 15 us iteration to sleep often on a
+    // machine whose cores are shared, and made the 2D CG 7x slower (README, Performance); the clock is read once
+    // every 1,024 polls.
+    static void awaitStamp( const volatile int* const stamp, const int value )
+    {
+        using clock = std::chrono::steady_clock;
+        clock::time_point start{};
+        for ( long long polls = 1; *stamp < value; ++polls )
+        {
+            if ( polls % 1024 != 0 )
+                continue;
+            const clock::time_point now = clock::now();
+            if ( polls == 1024 )
+                start = now;
+            else if ( now - start > spin_budget )
+                std::this_thread::sleep_for( std::chrono::microseconds( 1 ) );
+        }
+    }
+    static constexpr std::chrono::microseconds spin_budget{ 200 };
     Kokkos::View<int*, MemorySpace> _stamps;
     Kokkos::View<double*, MemorySpace> _posted;
 };
