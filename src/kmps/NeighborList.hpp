@@ -19,18 +19,35 @@
 #include <limits>
 #include <vector>
 
-// The list fill by AVX-512 where the build targets it (CPU builds for this machine: -march=native); elsewhere,
-// and in device code, the scalar loop. Both give the same rows.
+// The list fill by AVX-512 or by AVX2 where the build targets them (CPU builds for this machine: -march=native);
+// elsewhere, and in device code, the scalar loop. All give the same rows.
 #if defined( __AVX512F__ ) && defined( __AVX512VL__ ) && defined( __POPCNT__ ) && !defined( __CUDA_ARCH__ ) && \
     !defined( KMPS_NO_AVX512_FILL )
 #define KMPS_FILL_AVX512 1
-#include <immintrin.h>
 #else
 #define KMPS_FILL_AVX512 0
+#endif
+#if !KMPS_FILL_AVX512 && defined( __AVX2__ ) && defined( __POPCNT__ ) && !defined( __CUDA_ARCH__ ) && \
+    !defined( KMPS_NO_AVX2_FILL )
+#define KMPS_FILL_AVX2 1
+#else
+#define KMPS_FILL_AVX2 0
+#endif
+#if KMPS_FILL_AVX512 || KMPS_FILL_AVX2
+#include <immintrin.h>
 #endif
 
 namespace kmps
 {
+
+#if KMPS_FILL_AVX2
+// For each 4-bit mask of candidates kept, their lanes (0-3) packed to the front, one per byte: the AVX2 fill's
+// compress (AVX2 has no compress instruction).
+inline constexpr unsigned int fill_lanes[16] = { 0x00000000u, 0x00000000u, 0x00000001u, 0x00000100u,
+                                                 0x00000002u, 0x00000200u, 0x00000201u, 0x00020100u,
+                                                 0x00000003u, 0x00000300u, 0x00000301u, 0x00030100u,
+                                                 0x00000302u, 0x00030200u, 0x00030201u, 0x03020100u };
+#endif
 
 template <class MemorySpace>
 struct NeighborList
@@ -355,6 +372,35 @@ class NeighborSearch
                                             _mm256_mask_cmpneq_epi32_mask( valid, j, vi );
                     _mm256_storeu_si256( reinterpret_cast<__m256i*>( row + c ), _mm256_maskz_compress_epi32( within, j ) );
                     c += _mm_popcnt_u32( within );
+                    s += len;
+                }
+#endif
+#if KMPS_FILL_AVX2
+                // Four candidates at a time, as the AVX-512 loop above takes eight: the lanes past the range are
+                // not loaded and not kept; the neighbors are packed to the front by a permutation.
+                const __m256d vxi = _mm256_set1_pd( xi ), vyi = _mm256_set1_pd( yi ), vzi = _mm256_set1_pd( zi );
+                const __m256d vr2 = _mm256_set1_pd( r2 );
+                const __m128i vi = _mm_set1_epi32( i );
+                const __m256i lane64 = _mm256_setr_epi64x( 0, 1, 2, 3 );
+                const __m128i lane32 = _mm_setr_epi32( 0, 1, 2, 3 );
+                while ( s < last && c + 4 <= capacity )
+                {
+                    const int len = last - s < 4 ? last - s : 4;
+                    const __m256i load64 = _mm256_cmpgt_epi64( _mm256_set1_epi64x( len ), lane64 );
+                    const __m128i load32 = _mm_cmpgt_epi32( _mm_set1_epi32( len ), lane32 );
+                    const __m256d dx = _mm256_sub_pd( _mm256_maskload_pd( px + s, load64 ), vxi );
+                    const __m256d dy = _mm256_sub_pd( _mm256_maskload_pd( py + s, load64 ), vyi );
+                    const __m256d dz = _mm256_sub_pd( _mm256_maskload_pd( pz + s, load64 ), vzi );
+                    const __m256d d2 = _mm256_add_pd( _mm256_add_pd( _mm256_mul_pd( dx, dx ), _mm256_mul_pd( dy, dy ) ),
+                                                      _mm256_mul_pd( dz, dz ) );
+                    const __m128i j = _mm_maskload_epi32( cell_particles + s, load32 );
+                    const int within = _mm256_movemask_pd( _mm256_cmp_pd( d2, vr2, _CMP_LT_OQ ) ) &
+                                       ~_mm_movemask_ps( _mm_castsi128_ps( _mm_cmpeq_epi32( j, vi ) ) ) &
+                                       ( ( 1 << len ) - 1 );
+                    const __m128i lanes = _mm_cvtepu8_epi32( _mm_cvtsi32_si128( static_cast<int>( fill_lanes[within] ) ) );
+                    _mm_storeu_si128( reinterpret_cast<__m128i*>( row + c ),
+                                      _mm_castps_si128( _mm_permutevar_ps( _mm_castsi128_ps( j ), lanes ) ) );
+                    c += _mm_popcnt_u32( static_cast<unsigned int>( within ) );
                     s += len;
                 }
 #endif
