@@ -60,13 +60,6 @@ if(KMPS_ENABLE_HYPRE)
   endif()
 endif()
 
-# The version and git hash printed in the banner.
-execute_process(COMMAND git -C ${CMAKE_CURRENT_SOURCE_DIR} rev-parse --short=12 HEAD
-                OUTPUT_VARIABLE KMPS_GIT_HASH OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT KMPS_GIT_HASH)
-  set(KMPS_GIT_HASH unknown)
-endif()
-
 add_subdirectory(src)
 
 if(KMPS_ENABLE_TESTS)

@@ -61,8 +61,16 @@ target_compile_options(kmps PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra
 add_executable(kmps_cli app/main.cpp)
 set_target_properties(kmps_cli PROPERTIES OUTPUT_NAME kmps RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 target_link_libraries(kmps_cli PRIVATE kmps)
-target_compile_definitions(kmps_cli PRIVATE KMPS_VERSION="${PROJECT_VERSION}" KMPS_GIT_HASH="${KMPS_GIT_HASH}"
-                                            KMPS_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+target_compile_definitions(kmps_cli PRIVATE KMPS_VERSION="${PROJECT_VERSION}" KMPS_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+# The git hash printed in the banner, taken at every build (cmake/GitHash.cmake): a build after a new commit
+# names that commit without a new configure.
+set(kmps_git_header ${CMAKE_CURRENT_BINARY_DIR}/generated/KmpsGitHash.hpp)
+add_custom_target(kmps_git_hash
+                  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${kmps_git_header}
+                          -P ${PROJECT_SOURCE_DIR}/cmake/GitHash.cmake
+                  BYPRODUCTS ${kmps_git_header} VERBATIM)
+add_dependencies(kmps_cli kmps_git_hash)
+target_include_directories(kmps_cli PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_compile_options(kmps_cli PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
 
 # The distributed building blocks (KMPS_ENABLE_MPI): particles across ranks on Cabana, the distributed PPE.

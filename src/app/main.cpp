@@ -1,5 +1,6 @@
 // kmps: the command line. Everything is checked (arguments, case, output directory) before Kokkos starts and
 // before anything is written.
+#include "KmpsGitHash.hpp"
 #include <kmps/io/Bench.hpp>
 #include <kmps/io/Case.hpp>
 #include <kmps/io/Checkpoint.hpp>
