@@ -49,6 +49,30 @@ long expectBruteForce( const HostParticles& h, const NeighborList<Memory>& list,
     return total;
 }
 
+// The order of every row (one block of particles): a row visits its cells in increasing cell index and each cell in
+// increasing particle index, so its entries increase in (cell, index). The fill's vector paths (AVX2, AVX-512) pack
+// the neighbors they keep; a wrong packing that kept the right set in another order would still pass the brute
+// force above and change every sum over the row.
+template <class Exec, class Memory>
+void expectCellOrder( const HostParticles& h, const NeighborSearch<Exec, Memory>& search,
+                      const NeighborList<Memory>& list, const std::string& what )
+{
+    const int n = static_cast<int>( h.id.size() );
+    const auto offsets = test::toHostView( list.offsets );
+    const auto neighbors = test::toHostView( list.neighbors );
+    std::vector<int> cell( n );
+    for ( int j = 0; j < n; ++j )
+        cell[j] = search.cellOf( h.x[3 * j], h.x[3 * j + 1], h.x[3 * j + 2] );
+    for ( int i = 0; i < n; ++i )
+        for ( int k = offsets( i ) + 1; k < offsets( i + 1 ); ++k )
+        {
+            const int a = neighbors( k - 1 ), b = neighbors( k );
+            ASSERT_TRUE( cell[a] < cell[b] || ( cell[a] == cell[b] && a < b ) )
+                << what << " particle " << i << ": entry " << k - offsets( i ) << " (" << b << ", cell " << cell[b]
+                << ") after " << a << " (cell " << cell[a] << ")";
+        }
+}
+
 // Every cell size (m = 1 .. 4 cells per radius), in 2D and 3D; then the same search and list again after the
 // particles have been crowded together, so that the rows outgrow the capacity the first build gave them.
 TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
@@ -83,12 +107,14 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
                                          std::to_string( m );
                 const long total = expectBruteForce( h, list, radius, what );
                 EXPECT_GT( total, 10L * n ) << "the test must exercise real neighborhoods";
+                expectCellOrder( h, search, list, what );
 
                 for ( auto& v : h.x )
                     v *= 0.5;
                 auto crowded = toDevice<mem>( h );
                 search.build( exec(), crowded.x, crowded.n, list );
                 const long crowded_total = expectBruteForce( h, list, radius, what + " crowded" );
+                expectCellOrder( h, search, list, what + " crowded" );
                 EXPECT_GT( crowded_total, 3 * total ) << "the rows must have grown past their first capacity";
             }
 }
