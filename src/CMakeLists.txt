@@ -82,3 +82,12 @@ if(KMPS_ENABLE_MPI)
   # `mpirun -np N kmps run CASE`: the step loop on ranks.
   target_link_libraries(kmps_cli PRIVATE kmps_mpi)
 endif()
+
+# A developer's tool: the linear stability of a state at rest (README, Still water); serial, host only.
+if(NOT CMAKE_CXX_COMPILER MATCHES "nvcc_wrapper")
+  add_executable(kmps_stability app/stability.cpp)
+  set_target_properties(kmps_stability PROPERTIES OUTPUT_NAME kmps-stability
+                                                  RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  target_link_libraries(kmps_stability PRIVATE kmps Eigen3::Eigen)
+  target_compile_options(kmps_stability PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+endif()

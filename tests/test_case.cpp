@@ -253,11 +253,16 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_EQ( stabilised.pressure_radius, 2.5 );
     EXPECT_EQ( stabilised.shifting, 0.03 );
     EXPECT_EQ( stabilised.beta, paper.beta );
+    // The shifting's radius is the pressure radius unless given.
+    EXPECT_EQ( paper.shifting_radius, 2.0 );
+    EXPECT_EQ( stabilised.shifting_radius, 2.5 );
+    EXPECT_EQ( kmps::readCase( path, { "method.preset=stabilised", "method.shifting_radius=2" } ).shifting_radius, 2.0 );
     const auto mixed = kmps::readCase(
         path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
                 "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false",
                 "method.wall_clearance=0.25" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
+    EXPECT_EQ( mixed.shifting_radius, 2.1 );
     EXPECT_TRUE( mixed.repulsion_from_all );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
@@ -274,6 +279,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     for ( const auto& [set, expect] : { std::pair{ "method.preset=fast", "unknown preset 'fast'" },
                                         std::pair{ "method.gradient=smooth", "unknown gradient 'smooth'" },
                                         std::pair{ "method.shifting=1.5", "method.shifting" },
+                                        std::pair{ "method.shifting_radius=3", "between 1 and method.pressure_radius" },
                                         std::pair{ "method.repulsion=strong", "unknown repulsion 'strong'" },
                                         std::pair{ "method.repulsion=all", "needs method.gradient = \"corrected\"" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },

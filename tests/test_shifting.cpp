@@ -91,3 +91,45 @@ TYPED_TEST( Shifting, LatticeStaysSurfaceStaysCapHolds )
         EXPECT_NEAR( std::sqrt( len2 ), cap, 1.0e-12 * l0 ) << dim << "D";
     }
 }
+
+// The lattice's shear mode: every column of the lattice moved along the vertical by +-e, alternately (the
+// displacement of the growing modes of still water, README, Still water). A particle's neighbours then sit in the
+// columns moved the other way, and the shift of the centre is -A (K / K0) e, K = sum_j H_j (1 - cos(pi i_j)) the
+// lattice sum of Wendland's Hessian H = W'' r^ r^T + (W' / r)(I - r^ r^T) over the neighbours (i_j their column
+// offset), its vertical component, summed here by hand (Python, W'' and W' from the kernel's formula): 2D +0.05241
+// at rs = 2.0 l0 and -0.09772 at 2.5 l0, 3D +0.06799 and -0.23767. At 2.5 l0 the shift moves the columns further
+// from their sites (the tangential W' / r < 0 of each neighbour wins), at 2.0 l0 back.
+TYPED_TEST( Shifting, ColumnShearOfTheLatticeBackAtTwoAwayAtTwoAndAHalf )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+        for ( double rs : { 2.0, 2.5 } )
+        {
+            const double ratio = dim == 2 ? ( rs == 2.0 ? 0.05241 : -0.09772 ) : ( rs == 2.0 ? 0.06799 : -0.23767 );
+            const int n = 9, c = n / 2;
+            auto h = test::lattice( dim, n, l0 );
+            const int np = h.size();
+            const double eps = 1.0e-4 * l0;
+            const int vertical = dim - 1;
+            for ( int i = 0; i < np; ++i )
+            {
+                const int column = i % n; // x index: the particles are numbered x fastest
+                h.x[3 * i + vertical] += ( column % 2 == 0 ? eps : -eps );
+            }
+            auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, rs );
+            const double A = 0.25;
+            const ShiftingParameters par{ A,   shiftingStiffness( dim, l0, rs ),
+                                          rs * l0, 0.1 * l0,
+                                          makeOperator( WeightKind::Logarithmic, dim, l0, rs ), 0.97 };
+            Kokkos::View<double* [3], mem> dr( "dr", np );
+            shiftParticles( exec(), par, s, list, dr, np );
+            const auto d = test::toHostView( dr );
+            const int centre = dim == 3 ? ( c * n + c ) * n + c : c * n + c;
+            const double e = c % 2 == 0 ? eps : -eps;
+            for ( int a = 0; a < 3; ++a )
+                EXPECT_NEAR( d( centre, a ), a == vertical ? -A * ratio * e : 0.0, 1.0e-3 * A * eps )
+                    << dim << "D rs " << rs << " axis " << a;
+        }
+}

@@ -76,7 +76,8 @@ class SolverBase
     virtual Front front() const = 0;
     // Everything the next step needs (see SolverState), and its way back in: a solver built for the same case
     // and given a state continues as the run it came from did, to the bit on the same backend and thread count.
-    // restore() throws std::runtime_error if the state is not one of this case's.
+    // restore() throws std::runtime_error if the state is not one of this case's. A state with no density (empty)
+    // gets n^k from its positions (a perturbed state: kmps-stability).
     virtual SolverState state() const = 0;
     virtual void restore( const SolverState& s ) = 0;
     // Takes fluid particles out (ids, those a step reported as escaped) in place: every other particle keeps its

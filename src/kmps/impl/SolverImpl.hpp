@@ -85,7 +85,7 @@ class Solver : public SolverBase
         , _cg( c.cg_tolerance, c.cg_max_iterations, c.cg_kernels )
         , _ssor( c.cg_tolerance, c.cg_max_iterations, c.ssor_omega, c.ssor_blocks, c.cg_kernels )
         , _deflated( c.cg_tolerance, c.cg_max_iterations )
-        , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.pressure_radius ) )
+        , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.shifting_radius ) )
     {
         for ( int t : initial.type )
         {
@@ -238,7 +238,7 @@ class Solver : public SolverBase
         if ( c.shifting > 0.0 )
         {
             timed( space, StageTimes::Correction, [&] {
-                const ShiftingParameters shifting{ c.shifting, _shifting_stiffness, _op_pressure.re,
+                const ShiftingParameters shifting{ c.shifting, _shifting_stiffness, c.shifting_radius * c.l0,
                                                    c.shifting_max_shift * c.l0, _op_pressure, c.surface_threshold };
                 shiftParticles( space, shifting, _s, _list_pressure, _du, fluid );
                 holdInsideTank( space, tankWalls( c ), _s, fluid );
@@ -472,7 +472,8 @@ class Solver : public SolverBase
         put3( s.u, _s.u );
         put3( s.x_ref, _x_ref );
         put1( s.p, _s.p );
-        put1( s.density, _s.density );
+        if ( !s.density.empty() )
+            put1( s.density, _s.density );
         put1( s.density_prev, _s.density_prev );
         put1( s.type, _s.type );
         put1( s.id, _s.id );
@@ -484,6 +485,10 @@ class Solver : public SolverBase
         _search_velocity.build( space, _x_ref, _s.n, _fluid, _list_velocity );
         _search_pressure.build( space, _x_ref, _s.n, _fluid + _walls, _list_pressure );
         _lists_valid = true;
+        // A state without n^k (a perturbed one, kmps-stability): n^k from its positions, as the step that made
+        // them would have.
+        if ( s.density.empty() )
+            densityAtCurrentPositions( space );
         space.fence();
     }
 

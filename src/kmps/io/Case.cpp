@@ -611,6 +611,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.wall_clearance = in.number( "method.wall_clearance", c.wall_clearance );
     c.shifting = in.number( "method.shifting", c.shifting );
     c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
+    c.shifting_radius = in.number( "method.shifting_radius", c.shifting_radius );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
     c.neighbor_skin = in.number( "method.neighbor_skin", c.neighbor_skin );
     c.rebalance_interval = in.integer( "parallel.rebalance_interval", c.rebalance_interval );
@@ -777,6 +778,12 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.wall_clearance", c.wall_clearance, 0.0, 0.5 );
     within( "method.shifting", c.shifting, 0.0, 1.0 );
     within( "method.shifting_max_shift", c.shifting_max_shift, 0.0, 0.5 );
+    // The shifting takes its neighbors from the pressure list: rs cannot reach beyond the pressure radius.
+    if ( c.shifting_radius == 0.0 )
+        c.shifting_radius = c.pressure_radius;
+    else if ( !( c.shifting_radius >= 1.0 && c.shifting_radius <= c.pressure_radius ) )
+        in.error( "method.shifting_radius", "must be between 1 and method.pressure_radius (" +
+                                                std::to_string( c.pressure_radius ) + ") l0, or 0 for the pressure radius" );
     if ( c.compressibility < 0.0 )
         in.error( "method.compressibility", "must not be negative" );
     if ( c.reorder_interval < 0 )
@@ -1151,6 +1158,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "wall_clearance", c.wall_clearance },
                                      { "shifting", c.shifting },
                                      { "shifting_max_shift", c.shifting_max_shift },
+                                     { "shifting_radius", c.shifting_radius },
                                      { "reorder_interval", c.reorder_interval },
                                      { "neighbor_skin", c.neighbor_skin } } );
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },

@@ -109,6 +109,10 @@ struct Case
     // arrangement removed per step (0: off), each shift at most shifting_max_shift l0.
     double shifting = 0.0;
     double shifting_max_shift = 0.1;
+    // The radius rs of the shifting kernel, in l0 (0: the pressure radius, as before this key). Wendland's kernel
+    // sampled on the square lattice moves the lattice's shear modes away from their sites at rs = 2.5 l0 (its lattice
+    // stiffness has a negative eigenvalue, -0.098 K0 at the row shear) and back at 2.0 l0 (+0.052 K0); README, Still water.
+    double shifting_radius = 0.0;
     int reorder_interval = 10; // steps between reorderings of the particles by cell
     double neighbor_skin = 0.25; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
                                 // when a particle has moved half of it (0: rebuilt at every use)
