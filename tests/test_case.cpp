@@ -263,6 +263,8 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                 "method.wall_clearance=0.25" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
     EXPECT_EQ( mixed.shifting_radius, 2.1 );
+    EXPECT_FALSE( mixed.shifting_surface_tangential );
+    EXPECT_TRUE( kmps::readCase( path, { "method.shifting_surface=tangential" } ).shifting_surface_tangential );
     EXPECT_TRUE( mixed.repulsion_from_all );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
@@ -280,6 +282,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.gradient=smooth", "unknown gradient 'smooth'" },
                                         std::pair{ "method.shifting=1.5", "method.shifting" },
                                         std::pair{ "method.shifting_radius=3", "between 1 and method.pressure_radius" },
+                                        std::pair{ "method.shifting_surface=normal", "unknown choice 'normal'" },
                                         std::pair{ "method.repulsion=strong", "unknown repulsion 'strong'" },
                                         std::pair{ "method.repulsion=all", "needs method.gradient = \"corrected\"" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },

@@ -133,3 +133,37 @@ TYPED_TEST( Shifting, ColumnShearOfTheLatticeBackAtTwoAwayAtTwoAndAHalf )
                     << dim << "D rs " << rs << " axis " << a;
         }
 }
+
+// method.shifting_surface = "tangential": a free-surface particle is shifted along the surface only. On the lattice
+// the top face's concentration gradient is along the normal, so the face stays where it is (without the projection
+// it would move by the capped shift); a face particle moved along the surface by e goes back along it.
+TYPED_TEST( Shifting, TangentialSurfaceShiftKeepsTheFaceAndTakesBackAnOffsetAlongIt )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.012;
+    for ( int dim : { 2, 3 } )
+    {
+        const int n = 9, c = n / 2;
+        const int face = dim == 3 ? ( ( n - 1 ) * n + c ) * n + c : ( n - 1 ) * n + c; // the top face's middle
+        const int other = face + 2;                                                     // two sites along x
+        const double eps = 1.0e-3 * l0, A = 0.25;
+        auto h = test::lattice( dim, n, l0 );
+        const int np = h.size();
+        h.x[3 * other] += eps;
+        auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, 2.0 );
+        ShiftingParameters par{ A,   shiftingStiffness( dim, l0, 2.0 ),
+                                2.0 * l0, 0.1 * l0,
+                                makeOperator( WeightKind::Logarithmic, dim, l0, 2.0 ), 0.97 };
+        par.surface_tangential = true;
+        Kokkos::View<double* [3], mem> dr( "dr", np );
+        shiftParticles( exec(), par, s, list, dr, np );
+        const auto d = test::toHostView( dr );
+        for ( int a = 0; a < 3; ++a )
+            EXPECT_NEAR( d( face, a ), 0.0, 1.0e-12 * l0 ) << dim << "D axis " << a;
+        EXPECT_LT( d( other, 0 ), -0.1 * A * eps ) << dim << "D";
+        EXPECT_GT( d( other, 0 ), -2.0 * A * eps ) << dim << "D";
+        for ( int a = 1; a < 3; ++a )
+            EXPECT_LT( std::abs( d( other, a ) ), 0.05 * std::abs( d( other, 0 ) ) ) << dim << "D axis " << a;
+    }
+}

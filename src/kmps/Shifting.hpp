@@ -5,8 +5,12 @@
 // where W is a Wendland C2 kernel of radius rs and K0 = (1/d) sum_j tr Hess W on the initial lattice, so that a
 // particle displaced by e from its lattice site, its neighbours in place, is moved back by A e: A is the fraction
 // of its offset removed per step. Free-surface particles (n < beta_s n0 at the pressure radius, the PPE's
-// criterion, at the current positions) are not moved. Every neighbour counts (fluid, wall and dummy): the wall
-// layers continue the lattice.
+// criterion, at the current positions) are not moved, or (`surface_tangential`) moved along the surface only: the
+// shift less its component along the normal sum_j w_ij (r_j - r_i) of n's weights (not along grad C itself, which
+// would leave nothing). Every neighbour counts (fluid, wall and dummy): the wall layers continue the lattice.
+// The radius: Wendland's kernel sampled on the square (cubic) lattice has a lattice stiffness with a negative
+// eigenvalue at rs = 2.5 l0 (the row or column shear, -0.098 K0 in 2D, -0.238 K0 in 3D: the shift moves such a mode
+// away from the sites, A times that per step) and none at 2.0 l0 (+0.052 K0, +0.068 K0); README, Still water.
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
 #include <kmps/Particles.hpp>
@@ -58,6 +62,7 @@ struct ShiftingParameters
     double max_shift;    // [m]
     Operator surface_op; // the pressure operator: n_i < threshold n0 marks the free surface
     double surface_threshold;
+    bool surface_tangential = false; // free-surface particles shifted along the surface (else not at all)
 };
 
 // Shifts the fluid rows [0, rows) of `list` (a list at the current positions that reaches rs and the pressure
@@ -77,26 +82,41 @@ void shiftParticles( const ExecutionSpace& space, const ShiftingParameters& par,
     const int dim = par.surface_op.dim;
     const double threshold = par.surface_threshold * par.surface_op.n0;
     const double rs = par.radius, scale = par.coefficient / par.stiffness, max2 = par.max_shift * par.max_shift;
+    const bool tangential = par.surface_tangential;
     Kokkos::parallel_for(
         "kmps::shifting::displacement", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
         KOKKOS_LAMBDA( const int i ) {
-            double n = 0.0, g[3] = { 0.0, 0.0, 0.0 };
+            double n = 0.0, g[3] = { 0.0, 0.0, 0.0 }, inward[3] = { 0.0, 0.0, 0.0 };
             forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                      [&]( const int, const double* d, const double r2, const double w ) {
                                          n += w;
+                                         for ( int a = 0; a < 3; ++a )
+                                             inward[a] += w * d[a];
                                          const double f = shiftingGradientFactor( r2, rs );
                                          for ( int a = 0; a < 3; ++a )
                                              g[a] += f * d[a];
                                      } );
             double m[3] = { 0.0, 0.0, 0.0 };
-            if ( type( i ) == Fluid && n >= threshold )
+            const bool surface = n < threshold;
+            if ( type( i ) == Fluid && ( !surface || tangential ) )
             {
+                for ( int a = 0; a < 3; ++a )
+                    m[a] = -scale * g[a];
+                if ( surface )
+                {
+                    // The normal from the weights of n (another kernel than the shift's: along it the shift's
+                    // own gradient would leave nothing tangential).
+                    double in2 = 0.0, mn = 0.0;
+                    for ( int a = 0; a < 3; ++a )
+                        in2 += inward[a] * inward[a];
+                    for ( int a = 0; a < 3; ++a )
+                        mn += m[a] * inward[a];
+                    for ( int a = 0; a < 3; ++a )
+                        m[a] = in2 > 0.0 ? m[a] - mn / in2 * inward[a] : 0.0;
+                }
                 double len2 = 0.0;
                 for ( int a = 0; a < 3; ++a )
-                {
-                    m[a] = -scale * g[a];
                     len2 += m[a] * m[a];
-                }
                 if ( len2 > max2 )
                 {
                     const double f = math::sqrt( max2 / len2 );

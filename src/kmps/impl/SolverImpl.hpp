@@ -239,7 +239,8 @@ class Solver : public SolverBase
         {
             timed( space, StageTimes::Correction, [&] {
                 const ShiftingParameters shifting{ c.shifting, _shifting_stiffness, c.shifting_radius * c.l0,
-                                                   c.shifting_max_shift * c.l0, _op_pressure, c.surface_threshold };
+                                                   c.shifting_max_shift * c.l0, _op_pressure, c.surface_threshold,
+                                                   c.shifting_surface_tangential };
                 shiftParticles( space, shifting, _s, _list_pressure, _du, fluid );
                 holdInsideTank( space, tankWalls( c ), _s, fluid );
             } );

@@ -612,6 +612,11 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.shifting = in.number( "method.shifting", c.shifting );
     c.shifting_max_shift = in.number( "method.shifting_max_shift", c.shifting_max_shift );
     c.shifting_radius = in.number( "method.shifting_radius", c.shifting_radius );
+    const std::string shifting_surface = in.string( "method.shifting_surface", std::string( "fixed" ) );
+    if ( shifting_surface == "fixed" || shifting_surface == "tangential" )
+        c.shifting_surface_tangential = shifting_surface == "tangential";
+    else
+        in.error( "method.shifting_surface", "unknown choice '" + shifting_surface + "' (use fixed or tangential)" );
     c.reorder_interval = in.integer( "method.reorder_interval", c.reorder_interval );
     c.neighbor_skin = in.number( "method.neighbor_skin", c.neighbor_skin );
     c.rebalance_interval = in.integer( "parallel.rebalance_interval", c.rebalance_interval );
@@ -1159,6 +1164,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "shifting", c.shifting },
                                      { "shifting_max_shift", c.shifting_max_shift },
                                      { "shifting_radius", c.shifting_radius },
+                                     { "shifting_surface", c.shifting_surface_tangential ? "tangential" : "fixed" },
                                      { "reorder_interval", c.reorder_interval },
                                      { "neighbor_skin", c.neighbor_skin } } );
     t.insert( "solver", toml::table{ { "tolerance", c.cg_tolerance },

@@ -113,6 +113,9 @@ struct Case
     // sampled on the square lattice moves the lattice's shear modes away from their sites at rs = 2.5 l0 (its lattice
     // stiffness has a negative eigenvalue, -0.098 K0 at the row shear) and back at 2.0 l0 (+0.052 K0); README, Still water.
     double shifting_radius = 0.0;
+    // Free-surface particles: not shifted (false, as before this key) or shifted along the surface only (true,
+    // method.shifting_surface = "tangential"; the normal from the weights of n).
+    bool shifting_surface_tangential = false;
     int reorder_interval = 10; // steps between reorderings of the particles by cell
     double neighbor_skin = 0.25; // in l0: the neighbor lists reach this far beyond each radius and are rebuilt only
                                 // when a particle has moved half of it (0: rebuilt at every use)
