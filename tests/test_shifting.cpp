@@ -9,6 +9,13 @@
 
 using namespace kmps;
 
+// The shifting of fraction A at radius rs (in l0), capped at `cap` l0, the free surface where n < 0.97 n0 at rs.
+ShiftingParameters shiftingOf( const int dim, const double l0, const double rs, const double A, const double cap = 0.1 )
+{
+    return { A, shiftingStiffness( dim, l0, rs ), rs * l0, cap * l0, makeOperator( WeightKind::Logarithmic, dim, l0, rs ),
+             0.97 };
+}
+
 template <class ExecutionSpace>
 class Shifting : public ::testing::Test
 {
@@ -40,9 +47,7 @@ TYPED_TEST( Shifting, DisplacedParticleGoesBackByTheFractionA )
                     h.x[3 * i + a] += eps * e[a];
                 auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, rs );
                 const double A = 0.25;
-                const ShiftingParameters par{ A,   shiftingStiffness( dim, l0, rs ),
-                                              rs * l0, 0.1 * l0,
-                                              makeOperator( WeightKind::Logarithmic, dim, l0, rs ), 0.97 };
+                const ShiftingParameters par = shiftingOf( dim, l0, rs, A );
                 Kokkos::View<double* [3], mem> dr( "dr", np );
                 shiftParticles( exec(), par, s, list, dr, np );
                 const auto d = test::toHostView( dr );
@@ -67,8 +72,7 @@ TYPED_TEST( Shifting, LatticeStaysSurfaceStaysCapHolds )
         h.x[3 * k] += 0.3 * l0;
         auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, 2.0 );
         const double cap = 0.05 * l0;
-        const ShiftingParameters par{ 1.0, shiftingStiffness( dim, l0, 2.0 ), 2.0 * l0, cap,
-                                      makeOperator( WeightKind::Logarithmic, dim, l0, 2.0 ), 0.97 };
+        const ShiftingParameters par = shiftingOf( dim, l0, 2.0, 1.0, cap / l0 );
         Kokkos::View<double* [3], mem> dr( "dr", np );
         // A copy (a host mirror of a host View would be the View itself).
         auto before = Kokkos::create_mirror( Kokkos::HostSpace(), s.x );
@@ -120,9 +124,7 @@ TYPED_TEST( Shifting, ColumnShearOfTheLatticeBackAtTwoAwayAtTwoAndAHalf )
             }
             auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, rs );
             const double A = 0.25;
-            const ShiftingParameters par{ A,   shiftingStiffness( dim, l0, rs ),
-                                          rs * l0, 0.1 * l0,
-                                          makeOperator( WeightKind::Logarithmic, dim, l0, rs ), 0.97 };
+            const ShiftingParameters par = shiftingOf( dim, l0, rs, A );
             Kokkos::View<double* [3], mem> dr( "dr", np );
             shiftParticles( exec(), par, s, list, dr, np );
             const auto d = test::toHostView( dr );
@@ -152,9 +154,7 @@ TYPED_TEST( Shifting, TangentialSurfaceShiftKeepsTheFaceAndTakesBackAnOffsetAlon
         const int np = h.size();
         h.x[3 * other] += eps;
         auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, 2.0 );
-        ShiftingParameters par{ A,   shiftingStiffness( dim, l0, 2.0 ),
-                                2.0 * l0, 0.1 * l0,
-                                makeOperator( WeightKind::Logarithmic, dim, l0, 2.0 ), 0.97 };
+        ShiftingParameters par = shiftingOf( dim, l0, 2.0, A );
         par.surface_tangential = true;
         Kokkos::View<double* [3], mem> dr( "dr", np );
         shiftParticles( exec(), par, s, list, dr, np );
