@@ -157,9 +157,11 @@ int main( int argc, char** argv )
             std::printf( "  %d  %.6f %+.6fi  |lambda| %.6f  %+.2f 1/s\n", k, l.real(), l.imag(), std::abs( l ),
                          std::log( std::abs( l ) ) / dt );
         }
+        // eigenvectors() computes and returns a matrix: kept here, not a column of a temporary.
+        const Eigen::MatrixXcd vectors = modes > 0 ? es.eigenvectors() : Eigen::MatrixXcd();
         for ( int k = 0; k < std::min( m, modes ); ++k )
         {
-            const auto v = es.eigenvectors().col( order[k] );
+            const Eigen::VectorXcd v = vectors.col( order[k] );
             double share[3] = { 0.0, 0.0, 0.0 };
             for ( int q = 0; q < m; ++q )
                 share[dofs[q].kind] += std::norm( v[q] );
