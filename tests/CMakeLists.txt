@@ -78,7 +78,6 @@ add_test(NAME bench_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/bench_s
                                   ${PROJECT_SOURCE_DIR}/cases ${validation_out}/bench_smoke)
 set_tests_properties(bench_smoke PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2;OMP_PROC_BIND=false;PATH=/usr/bin:$ENV{PATH}")
 
-# Checkpoint and restart: exact continuation, what a restart refuses, SIGINT/SIGTERM/SIGKILL, unwritable output.
 # kmps-stability (a host-only developer's tool, not in CUDA builds): a still tank without gravity is neutral.
 if(TARGET kmps_stability)
   add_test(NAME stability COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/stability.sh $<TARGET_FILE:kmps_stability>
@@ -86,6 +85,7 @@ if(TARGET kmps_stability)
   set_tests_properties(stability PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1;OMP_PROC_BIND=false")
 endif()
 
+# Checkpoint and restart: exact continuation, what a restart refuses, SIGINT/SIGTERM/SIGKILL, unwritable output.
 add_test(NAME restart COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/validation/restart.sh $<TARGET_FILE:kmps_cli>
                               ${PROJECT_SOURCE_DIR}/cases ${validation_out}/restart ${KMPS_PYTHON})
 set_tests_properties(restart PROPERTIES PROCESSORS 2 ENVIRONMENT "OMP_PROC_BIND=false")

@@ -90,8 +90,9 @@ void shiftParticles( const ExecutionSpace& space, const ShiftingParameters& par,
             forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
                                      [&]( const int, const double* d, const double r2, const double w ) {
                                          n += w;
-                                         for ( int a = 0; a < 3; ++a )
-                                             inward[a] += w * d[a];
+                                         if ( tangential ) // the surface's normal, only where it is used
+                                             for ( int a = 0; a < 3; ++a )
+                                                 inward[a] += w * d[a];
                                          const double f = shiftingGradientFactor( r2, rs );
                                          for ( int a = 0; a < 3; ++a )
                                              g[a] += f * d[a];
