@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <cstring>
+#include <vector>
 
 using namespace kmps;
 
@@ -27,27 +29,58 @@ TEST( Weight, Formulas )
     }
 }
 
-// The inlined log that vectorized rows use: within 1 ulp of the math library's over the range the log weight
-// needs (r^2 / re^2 from the floor 1e-16 to 1) and beyond, and exact at 1, where the weight must vanish.
+// The table log that vectorized rows use: within 1 ulp of the math library's over the range the log weight needs
+// (r^2 / re^2 from the floor 1e-16 to 1) and beyond, 2 ulp (below 1e-18) where |log x| < 0.01, and exact at 1,
+// where the weight must vanish.
 TEST( Weight, InlinedLogWithinOneUlp )
 {
     std::mt19937_64 rng( 7 );
     std::uniform_real_distribution<double> exponent( std::log( 1.0e-17 ), std::log( 1.0e16 ) );
-    double worst = 0.0;
-    for ( int k = 0; k < 200000; ++k )
+    std::uniform_real_distribution<double> near_one( 0.98, 1.02 );
+    double worst = 0.0, worst_near_one = 0.0;
+    for ( int k = 0; k < 400000; ++k )
     {
-        const double x = k < 1000 ? 1.0 + k * 1.0e-9 : std::exp( exponent( rng ) );
-        const double exact = std::log( x );
+        const double x = k < 1000 ? 1.0 + ( k - 500 ) * 1.0e-9 : k < 200000 ? near_one( rng ) : std::exp( exponent( rng ) );
+        const double exact = static_cast<double>( std::log( static_cast<long double>( x ) ) );
         const double ulp = std::nextafter( std::fabs( exact ), 1.0e300 ) - std::fabs( exact );
-        if ( exact != 0.0 )
-            worst = std::max( worst, std::fabs( logOfPositive( x ) - exact ) / ulp );
+        if ( exact == 0.0 )
+            continue;
+        double& worst_here = std::fabs( exact ) < 0.01 ? worst_near_one : worst;
+        worst_here = std::max( worst_here, std::fabs( logOfPositive( x ) - exact ) / ulp );
     }
     EXPECT_LE( worst, 1.0 );
+    EXPECT_LE( worst_near_one, 2.0 );
     EXPECT_EQ( logOfPositive( 1.0 ), 0.0 );
     EXPECT_EQ( logWeightOfSquared( 4.0, 4.0, 1.0e-16 ), 0.0 ) << "zero at re";
     EXPECT_EQ( logWeightOfSquared( 9.0, 4.0, 1.0e-16 ), 0.0 ) << "zero beyond re";
     EXPECT_NEAR( logWeightOfSquared( 1.0, 4.0, 1.0e-16 ), std::log( 2.0 ), 1.0e-15 );
 }
+
+#if KMPS_LOG_WEIGHT_AVX2
+// The four-wide weights that rows use are the scalar ones to the bit (the kept weights and the probes' and
+// diagnostics' own must agree), also for the floor, re itself, beyond it and not-a-number.
+TEST( Weight, FourWideLogWeightsAreTheScalarOnesToTheBit )
+{
+    std::mt19937_64 rng( 11 );
+    std::uniform_real_distribution<double> r( 0.0, 4.5 );
+    const double re2 = 16.0, floor2 = 1.0e-16 * re2;
+    std::vector<double> r2( 4096 ), w( r2.size() );
+    for ( auto& v : r2 )
+        v = r( rng ) * r( rng );
+    r2[0] = 0.0, r2[1] = re2, r2[2] = 1.0e300, r2[3] = std::nan( "" ), r2[4] = re2 * ( 1.0 - 1.0e-16 ), r2[5] = 1.0;
+    logWeightsOfSquared( r2.data(), w.data(), static_cast<int>( r2.size() / 4 ), re2, floor2 );
+    int differ = 0;
+    for ( std::size_t q = 0; q < r2.size(); ++q )
+    {
+        const double s = logWeightOfSquared( r2[q], re2, floor2 );
+        differ += std::memcmp( &s, &w[q], sizeof( s ) ) != 0;
+    }
+    EXPECT_EQ( differ, 0 );
+    EXPECT_EQ( w[1], 0.0 );
+    EXPECT_EQ( w[3], 0.0 );
+    EXPECT_NEAR( w[5], std::log( 4.0 ), 1.0e-15 );
+}
+#endif
 
 TEST( Lattice, ConstantsFromTheIssue )
 {

@@ -3,7 +3,11 @@
 #include <kmps/KokkosCompat.hpp>
 #include <kmps/WeightKind.hpp>
 
+#include <cmath>
 #include <cstring>
+#if defined( __AVX2__ ) && defined( __FMA__ ) && !defined( __CUDA_ARCH__ )
+#include <immintrin.h>
+#endif
 
 namespace kmps
 {
@@ -30,13 +34,6 @@ double weight( const WeightKind kind, const double r, const double re )
     return 0.0;
 }
 
-// log x for finite normal x > 0, within 1 ulp of the libm log, as straight-line arithmetic that a compiler
-// vectorizes (the libm call does not): x = 2^e m with m in [sqrt(2)/2, sqrt(2)) taken from the bits, then
-// log m = 2 atanh(s), s = (m - 1) / (m + 1), |s| < 0.172, by its Taylor series to s^23, written as fdlibm writes
-// it (f - (f^2/2 - s (f^2/2 + R))) for accuracy near m = 1. The exponent is biased by 1024 before it is taken
-// from the bits, so that it comes out by an unsigned shift also below sqrt(2)/2 (no 64-bit arithmetic shift in
-// AVX2). Where the CPU has FMA the series is evaluated with fused multiply-adds (half the operations, and no less
-// accurate; -ffp-contract=off keeps the compiler from fusing anything on its own).
 // a t + c, fused where the CPU has FMA (one rounding: the same bits on every CPU backend).
 KOKKOS_INLINE_FUNCTION
 double mulAdd( const double a, const double t, const double c )
@@ -48,43 +45,84 @@ double mulAdd( const double a, const double t, const double c )
 #endif
 }
 
+// log x for finite normal x > 0, within 1 ulp of the libm log (2 ulp, below 1e-18 absolute, where |log x| < 0.01),
+// as straight-line arithmetic with one table read, for the CPUs whose rows take their weights four at a time
+// (logWeightsOfSquared below; on others the math library's log serves). x = 2^e m with m in [c0, 2 c0), c0 =
+// 0.708984375, taken from the bits; m's interval among 128 of equal width in the bits (the 7 bits after the
+// exponent) gives 1 / c and log c from a table, c the interval's middle (1 exactly in the interval around 1);
+// then log x = e ln 2 + log c + log1p(r), r = m / c - 1 formed by one fused multiply-add, |r| <= 2^-8, log1p by
+// its Taylor series to r^7. e ln 2 + log c and r are added with their rounding error kept (|log c| >= |r| in
+// every interval but 1's, where log c = 0). The exponent is biased by 1024 before it is taken from the bits, so
+// that it comes out by an unsigned shift also below c0 (no 64-bit arithmetic shift in AVX2). The table: 1 / c
+// rounded, log c of that rounded value by the long double log (x87: 64 bits), rounded.
+namespace impl
+{
+struct LogTable
+{
+    static constexpr unsigned long long c0_bits = 0x3fe6b00000000000ull; // 0.708984375
+    static constexpr int interval_bits = 7, unit_interval = 74;          // 1 is the middle of interval 74
+    alignas( 64 ) double entry[2 << interval_bits];                    // 1 / c, log c for each interval
+
+    LogTable()
+    {
+        for ( int i = 0; i < ( 1 << interval_bits ); ++i )
+        {
+            const unsigned long long lo_bits = c0_bits + ( static_cast<unsigned long long>( i ) << ( 52 - interval_bits ) );
+            const unsigned long long hi_bits = lo_bits + ( 1ull << ( 52 - interval_bits ) );
+            double lo, hi;
+            std::memcpy( &lo, &lo_bits, sizeof( lo ) );
+            std::memcpy( &hi, &hi_bits, sizeof( hi ) );
+            const double inv_c =
+                i == unit_interval ? 1.0 : static_cast<double>( 2.0L / ( static_cast<long double>( lo ) + hi ) );
+            entry[2 * i] = inv_c;
+            entry[2 * i + 1] = static_cast<double>( -std::log( static_cast<long double>( inv_c ) ) );
+        }
+    }
+};
+#if !defined( __CUDA_ARCH__ )
+inline const LogTable log_table;
+#endif
+} // namespace impl
+
+constexpr double ln2_hi = 6.93147180369123816490e-01, ln2_lo = 1.90821492927058770002e-10; // hi + lo = ln 2; e hi exact
+
+// log m / c for r = m / c - 1: r + r^2 (-1/2 + r (1/3 - r/4 + r^2 (1/5 - r/6) + r^4 / 7)), the same operations in
+// the four-wide form below.
 KOKKOS_INLINE_FUNCTION
 double logOfPositive( const double x )
 {
-    constexpr unsigned long long half_sqrt2 = 0x3fe6a09e667f3bcdull; // the bits of sqrt(2)/2
+#if defined( __CUDA_ARCH__ )
+    return math::log( x );
+#else
+    using impl::LogTable;
     unsigned long long bits;
-    memcpy( &bits, &x, sizeof( bits ) );
-    const unsigned long long u = bits - half_sqrt2 + ( 1024ull << 52 );
+    std::memcpy( &bits, &x, sizeof( bits ) );
+    const unsigned long long u = bits - LogTable::c0_bits + ( 1024ull << 52 );
     // e + 1024 = u >> 52 as a double: the integer placed in the mantissa of 2^52, then 2^52 + 1024 taken away.
     const unsigned long long e_bits = ( u >> 52 ) | 0x4330000000000000ull;
-    const unsigned long long m_bits = ( u & 0x000fffffffffffffull ) + half_sqrt2;
+    const unsigned long long m_bits = ( u & 0x000fffffffffffffull ) + LogTable::c0_bits;
+    const int i = static_cast<int>( ( u >> ( 52 - LogTable::interval_bits ) ) & ( ( 1 << LogTable::interval_bits ) - 1 ) );
     double e, m;
-    memcpy( &e, &e_bits, sizeof( e ) );
-    memcpy( &m, &m_bits, sizeof( m ) );
+    std::memcpy( &e, &e_bits, sizeof( e ) );
+    std::memcpy( &m, &m_bits, sizeof( m ) );
     e -= 4503599627371520.0;
-    const double f = m - 1.0, s = f / ( 2.0 + f ), z = s * s;
-    double p = 1.0 / 23.0;
-    p = mulAdd( p, z, 1.0 / 21.0 );
-    p = mulAdd( p, z, 1.0 / 19.0 );
-    p = mulAdd( p, z, 1.0 / 17.0 );
-    p = mulAdd( p, z, 1.0 / 15.0 );
-    p = mulAdd( p, z, 1.0 / 13.0 );
-    p = mulAdd( p, z, 1.0 / 11.0 );
-    p = mulAdd( p, z, 1.0 / 9.0 );
-    p = mulAdd( p, z, 1.0 / 7.0 );
-    p = mulAdd( p, z, 1.0 / 5.0 );
-    p = mulAdd( p, z, 1.0 / 3.0 );
-    const double half_f2 = 0.5 * f * f;
-    const double log_m = f - ( half_f2 - s * ( half_f2 + 2.0 * z * p ) );
-    constexpr double ln2_hi = 6.93147180369123816490e-01, ln2_lo = 1.90821492927058770002e-10; // hi + lo = ln 2
-    return e * ln2_hi + ( log_m + e * ln2_lo );
+    const double inv_c = impl::log_table.entry[2 * i], log_c = impl::log_table.entry[2 * i + 1];
+    const double r = mulAdd( m, inv_c, -1.0 );
+    const double r2 = r * r, r4 = r2 * r2;
+    double p = mulAdd( r2, mulAdd( r, -1.0 / 6.0, 1.0 / 5.0 ), mulAdd( r, -1.0 / 4.0, 1.0 / 3.0 ) );
+    p = mulAdd( r4, 1.0 / 7.0, p );
+    const double poly = r2 * mulAdd( r, p, -0.5 );
+    const double hi = mulAdd( e, ln2_hi, log_c );
+    const double t = hi + r;
+    const double lo = ( hi - t ) + r;
+    return t + ( mulAdd( e, ln2_lo, poly ) + lo );
+#endif
 }
 
 // The log weight of a squared distance, without a branch: 0.5 log(re^2 / r^2) for r < re (r2 floored), else 0. On a
-// CPU with AVX2 the inlined log above, which a loop over a row vectorizes, as -0.5 log(r^2 / re^2) with 1 / re^2
-// taken once (a product for a quotient: the division was half the cost of the weight); elsewhere (GPUs, older
-// CPUs, where it would not pay) the math library's. GCC moves the log under the r2 < re2 branch; it vectorizes
-// that with AVX2 only under -fno-trapping-math (CMakeLists.txt), with AVX-512 also without.
+// CPU with AVX2 the table log above, as -0.5 log(r^2 / re^2) with 1 / re^2 taken once (a product for a quotient),
+// and with FMA four at a time (logWeightsOfSquared: the same operations, so the same bits); elsewhere (GPUs, older
+// CPUs) the math library's.
 KOKKOS_INLINE_FUNCTION
 double logWeightOfSquared( const double r2, const double re2, const double floor2 )
 {
@@ -96,6 +134,56 @@ double logWeightOfSquared( const double r2, const double re2, const double floor
 #endif
     return r2 < re2 ? w : 0.0;
 }
+
+#if defined( __AVX2__ ) && defined( __FMA__ ) && !defined( __CUDA_ARCH__ )
+#define KMPS_LOG_WEIGHT_AVX2 1
+// w[q] = logWeightOfSquared(r2[q], re2, floor2) for q < 4 * vectors, four lanes at a time by AVX2 and FMA, each lane
+// by the operations of logOfPositive (the table's two entries of a lane read as one 16-byte load; GCC does not
+// vectorize the table read, and AVX2's gathers are slower here).
+inline void logWeightsOfSquared( const double* r2, double* w, const int vectors, const double re2, const double floor2 )
+{
+    using impl::LogTable;
+    const __m256i c0 = _mm256_set1_epi64x( static_cast<long long>( LogTable::c0_bits ) );
+    const __m256i bias = _mm256_set1_epi64x( 1024ll << 52 ), e_or = _mm256_set1_epi64x( 0x4330000000000000ll );
+    const __m256i mantissa = _mm256_set1_epi64x( 0x000fffffffffffffll );
+    const __m256i interval_mask = _mm256_set1_epi64x( ( 1 << LogTable::interval_bits ) - 1 );
+    const __m256d re2v = _mm256_set1_pd( re2 ), inv_re2 = _mm256_set1_pd( 1.0 / re2 ), floor2v = _mm256_set1_pd( floor2 );
+    const double* const table = impl::log_table.entry;
+    for ( int v = 0; v < vectors; ++v )
+    {
+        const __m256d d2 = _mm256_loadu_pd( r2 + 4 * v );
+        const __m256d x = _mm256_mul_pd( _mm256_max_pd( d2, floor2v ), inv_re2 );
+        const __m256i u = _mm256_add_epi64( _mm256_sub_epi64( _mm256_castpd_si256( x ), c0 ), bias );
+        const __m256d e = _mm256_sub_pd( _mm256_castsi256_pd( _mm256_or_si256( _mm256_srli_epi64( u, 52 ), e_or ) ),
+                                         _mm256_set1_pd( 4503599627371520.0 ) );
+        const __m256d m = _mm256_castsi256_pd( _mm256_add_epi64( _mm256_and_si256( u, mantissa ), c0 ) );
+        const __m256i i = _mm256_and_si256( _mm256_srli_epi64( u, 52 - LogTable::interval_bits ), interval_mask );
+        const __m128i i01 = _mm256_castsi256_si128( i ), i23 = _mm256_extracti128_si256( i, 1 );
+        const __m128d a0 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i01 ) );
+        const __m128d a1 = _mm_load_pd( table + 2 * _mm_extract_epi64( i01, 1 ) );
+        const __m128d a2 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i23 ) );
+        const __m128d a3 = _mm_load_pd( table + 2 * _mm_extract_epi64( i23, 1 ) );
+        const __m256d a02 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a0 ), a2, 1 );
+        const __m256d a13 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a1 ), a3, 1 );
+        const __m256d inv_c = _mm256_unpacklo_pd( a02, a13 ), log_c = _mm256_unpackhi_pd( a02, a13 );
+        const __m256d r = _mm256_fmadd_pd( m, inv_c, _mm256_set1_pd( -1.0 ) );
+        const __m256d rr = _mm256_mul_pd( r, r ), r4 = _mm256_mul_pd( rr, rr );
+        __m256d p = _mm256_fmadd_pd( rr, _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 6.0 ), _mm256_set1_pd( 1.0 / 5.0 ) ),
+                                     _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 4.0 ), _mm256_set1_pd( 1.0 / 3.0 ) ) );
+        p = _mm256_fmadd_pd( r4, _mm256_set1_pd( 1.0 / 7.0 ), p );
+        const __m256d poly = _mm256_mul_pd( rr, _mm256_fmadd_pd( r, p, _mm256_set1_pd( -0.5 ) ) );
+        const __m256d hi = _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_hi ), log_c );
+        const __m256d t = _mm256_add_pd( hi, r );
+        const __m256d lo = _mm256_add_pd( _mm256_sub_pd( hi, t ), r );
+        const __m256d log_x =
+            _mm256_add_pd( t, _mm256_add_pd( _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_lo ), poly ), lo ) );
+        const __m256d inside = _mm256_cmp_pd( d2, re2v, _CMP_LT_OQ );
+        _mm256_storeu_pd( w + 4 * v, _mm256_and_pd( inside, _mm256_mul_pd( _mm256_set1_pd( -0.5 ), log_x ) ) );
+    }
+}
+#else
+#define KMPS_LOG_WEIGHT_AVX2 0
+#endif
 
 // w for a squared distance, cut at re^2 before the square root is taken: the form every kernel uses, so that a
 // neighbor list with a skin (pairs beyond re) gives the same sums as an exact one.

@@ -50,8 +50,14 @@ KOKKOS_FORCEINLINE_FUNCTION void forEachWeightChunk( const WeightKind kind, cons
         for ( int q = len; q < chunk; ++q )
             r2[q] = re2;
         if ( kind == WeightKind::Logarithmic )
+        {
+#if KMPS_LOG_WEIGHT_AVX2
+            logWeightsOfSquared( r2, w, chunk / 4, re2, floor2 );
+#else
             for ( int q = 0; q < chunk; ++q )
                 w[q] = logWeightOfSquared( r2[q], re2, floor2 );
+#endif
+        }
         else
             for ( int q = 0; q < chunk; ++q )
                 w[q] = weightOfSquared( kind, r2[q], re );
