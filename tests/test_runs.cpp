@@ -96,7 +96,7 @@ TYPED_TEST( Runs, DamBreak2DTo0p3s )
 // every use (a missing pair would change n* by a whole weight, and p with it), and its extra pairs weigh exactly
 // zero. Only the order of the terms may differ (it follows the cells, whose size includes the skin, and the rebuild
 // times), hence roundoff (seen: 7e-13 in position, 2e-10 in pressure at t = 0.2 s; it grows chaotically later).
-// Skin 0 rebuilds the lists at every use.
+// Skin 0 rebuilds each list at every use.
 TYPED_TEST( Runs, NeighborSkinChangesOnlyRoundoff )
 {
     HostParticles result[2];
@@ -110,11 +110,19 @@ TYPED_TEST( Runs, NeighborSkinChangesOnlyRoundoff )
         while ( solver->time() < 0.2 )
             solver->step();
         steps[r] = solver->stageTimes().steps;
-        const long builds = solver->stageTimes().list_builds;
+        const long velocity = solver->stageTimes().velocity_list_builds;
+        const long pressure = solver->stageTimes().pressure_list_builds;
         if ( r == 0 )
-            EXPECT_GE( builds, 2 * steps[r] ) << "skin 0: a rebuild at each of the two uses per step";
+        {
+            // (not at the first step's, where nothing has moved since the constructor built it)
+            EXPECT_EQ( velocity, steps[r] - 1 ) << "skin 0: the velocity list rebuilt at its one use per step";
+            EXPECT_GE( pressure, 2 * steps[r] ) << "skin 0: the pressure list rebuilt at each of its two uses";
+        }
         else
-            EXPECT_LT( builds, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
+        {
+            EXPECT_LT( velocity, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
+            EXPECT_LT( pressure, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
+        }
         result[r] = solver->snapshot();
     }
     EXPECT_EQ( steps[0], steps[1] );

@@ -84,6 +84,7 @@ SolverState withoutIds( const SolverState& all, const std::vector<std::int64_t>&
     kept.x.clear();
     kept.u.clear();
     kept.x_ref.clear();
+    kept.x_ref_velocity.clear();
     kept.p.clear();
     kept.density.clear();
     kept.density_prev.clear();
@@ -98,6 +99,8 @@ SolverState withoutIds( const SolverState& all, const std::vector<std::int64_t>&
             kept.x.push_back( all.x[3 * i + a] );
             kept.u.push_back( all.u[3 * i + a] );
             kept.x_ref.push_back( all.x_ref[3 * i + a] );
+            if ( !all.x_ref_velocity.empty() )
+                kept.x_ref_velocity.push_back( all.x_ref_velocity[3 * i + a] );
         }
         kept.p.push_back( all.p[i] );
         kept.density.push_back( all.density[i] );

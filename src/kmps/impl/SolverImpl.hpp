@@ -75,8 +75,12 @@ class Solver : public SolverBase
         , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0, c.l0 )
         , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
         , _spare( initial.size() )
-        , _x_ref( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::reference_position" ),
-                  initial.size() )
+        , _x_ref_velocity(
+              Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::velocity_reference_position" ),
+              initial.size() )
+        , _x_ref_pressure(
+              Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::pressure_reference_position" ),
+              initial.size() )
         , _lap_u( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::velocity_laplacian" ), initial.size() )
         , _grad_p( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::pressure_gradient" ), initial.size() )
         , _du( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::collision_velocity" ), initial.size() )
@@ -112,7 +116,8 @@ class Solver : public SolverBase
         ExecutionSpace space;
         // Dummy particles carry no pressure: p = 0 for good (the scatter after each solve skips them).
         Kokkos::deep_copy( space, Kokkos::subview( _s.p, Kokkos::make_pair( _fluid + _walls, _s.n ) ), 0.0 );
-        rebuildNeighborLists( space );
+        rebuildVelocityList( space );
+        rebuildPressureList( space );
         densityAtCurrentPositions( space );
         Kokkos::deep_copy( space, _s.density_prev, _s.density );
         _u_max = maxFluidSpeed( space, _s, _fluid );
@@ -138,8 +143,9 @@ class Solver : public SolverBase
             throw BlowUp( os.str() );
         }
 
-        // Stages 1-2 at the current positions x^k (the neighbor lists, n^k) were done at the end of the last step,
-        // or by the constructor.
+        // Stage 1 for the velocity radius at the current positions x^k, where its only use is (the pressure list and
+        // n^k at x^k were done at the end of the last step, or by the constructor).
+        timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space ); } );
 
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         timed( space, StageTimes::Prediction, [&] {
@@ -153,7 +159,7 @@ class Solver : public SolverBase
         } );
 
         // 1-2 again at the predicted positions, for the pressure radius: n*.
-        timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        timed( space, StageTimes::Neighbors, [&] { updatePressureList( space ); } );
         timed( space, StageTimes::Density, [&] {
             // The weights w_ij at x*, kept for the assembly (room for the list as it may grow).
             if ( _pair_weights.extent( 0 ) < _list_pressure.neighbors.extent( 0 ) )
@@ -231,9 +237,9 @@ class Solver : public SolverBase
         if ( c.reorder_interval > 0 && _step % c.reorder_interval == 0 )
             timed( space, StageTimes::Reorder, [&] {
                 reorder( space );
-                _lists_valid = false;
+                _velocity_list_valid = _pressure_list_valid = false;
             } );
-        timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+        timed( space, StageTimes::Neighbors, [&] { updatePressureList( space ); } );
         // 5c. Particle shifting (an option, not in the paper), at x^{k+1}; the lists are checked again after.
         if ( c.shifting > 0.0 )
         {
@@ -244,7 +250,7 @@ class Solver : public SolverBase
                 shiftParticles( space, shifting, _s, _list_pressure, _du, fluid );
                 holdInsideTank( space, tankWalls( c ), _s, fluid );
             } );
-            timed( space, StageTimes::Neighbors, [&] { updateNeighborLists( space ); } );
+            timed( space, StageTimes::Neighbors, [&] { updatePressureList( space ); } );
         }
         timed( space, StageTimes::Density, [&] { densityAtCurrentPositions( space ); } );
         timed( space, StageTimes::Prediction, [&] { _u_max = maxFluidSpeed( space, _s, fluid ); } );
@@ -408,7 +414,8 @@ class Solver : public SolverBase
         };
         copy3( _s.x, s.x );
         copy3( _s.u, s.u );
-        copy3( _x_ref, s.x_ref );
+        copy3( _x_ref_pressure, s.x_ref );
+        copy3( _x_ref_velocity, s.x_ref_velocity );
         copy1( _s.p, s.p );
         copy1( _s.density, s.density );
         copy1( _s.density_prev, s.density_prev );
@@ -471,7 +478,8 @@ class Solver : public SolverBase
         };
         put3( s.x, _s.x );
         put3( s.u, _s.u );
-        put3( s.x_ref, _x_ref );
+        put3( s.x_ref, _x_ref_pressure );
+        put3( s.x_ref_velocity.empty() ? s.x_ref : s.x_ref_velocity, _x_ref_velocity );
         put1( s.p, _s.p );
         if ( !s.density.empty() )
             put1( s.density, _s.density );
@@ -483,9 +491,9 @@ class Solver : public SolverBase
         _u_max = s.u_max;
         // The lists as the run last built them, at the positions it built them at.
         ExecutionSpace space;
-        _search_velocity.build( space, _x_ref, _s.n, _fluid, _list_velocity );
-        _search_pressure.build( space, _x_ref, _s.n, _fluid + _walls, _list_pressure );
-        _lists_valid = true;
+        _search_velocity.build( space, _x_ref_velocity, _s.n, _fluid, _list_velocity );
+        _search_pressure.build( space, _x_ref_pressure, _s.n, _fluid + _walls, _list_pressure );
+        _velocity_list_valid = _pressure_list_valid = true;
         // A state without n^k (a perturbed one, kmps-stability): n^k from its positions, as the step that made
         // them would have.
         if ( s.density.empty() )
@@ -526,7 +534,7 @@ class Solver : public SolverBase
                  viewBytes( s->density_prev ) + viewBytes( s->type ) + viewBytes( s->id );
         for ( const auto* l : { &_list_velocity, &_list_pressure } )
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
-        b += viewBytes( _x_ref ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
+        b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
              viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
         b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
@@ -561,24 +569,44 @@ class Solver : public SolverBase
         numberDensity( space, _op_pressure, _s.x, _list_pressure, _s.density, _fluid + _walls );
     }
 
-    // Stage 1: both lists (velocity radius for the fluid rows, pressure radius for the fluid and wall rows) are
-    // Verlet lists with a skin; they are rebuilt when some fluid particle has moved half the skin since.
-    void updateNeighborLists( const ExecutionSpace& space )
+    // Stage 1: two Verlet lists with a skin, each rebuilt when some fluid particle has moved half the skin since it
+    // was built: the velocity radius's for the fluid rows, used at the start of a step (x^k) only, and the pressure
+    // radius's for the fluid and wall rows, used at x* and at x^{k+1} (and by the collisions at x^k). Kept apart, the
+    // dear velocity list is rebuilt at most once a step, however often the pressure list is.
+    void updateVelocityList( const ExecutionSpace& space )
     {
-        const double skin = _case.neighbor_skin * _case.l0;
-        if ( _lists_valid && verletListValid( maxDisplacement( space, _s.x, _x_ref, _fluid ), skin ) )
-            return;
-        rebuildNeighborLists( space );
+        if ( !listValid( space, _velocity_list_valid, _x_ref_velocity ) )
+            rebuildVelocityList( space );
     }
 
-    void rebuildNeighborLists( const ExecutionSpace& space )
+    void updatePressureList( const ExecutionSpace& space )
+    {
+        if ( !listValid( space, _pressure_list_valid, _x_ref_pressure ) )
+            rebuildPressureList( space );
+    }
+
+    bool listValid( const ExecutionSpace& space, const bool built, const vector_view& x_ref ) const
+    {
+        return built && verletListValid( maxDisplacement( space, _s.x, x_ref, _fluid ),
+                                         _case.neighbor_skin * _case.l0 );
+    }
+
+    void rebuildVelocityList( const ExecutionSpace& space )
     {
         _search_velocity.build( space, _s.x, _s.n, _fluid, _list_velocity );
-        _search_pressure.build( space, _s.x, _s.n, _fluid + _walls, _list_pressure );
-        Kokkos::deep_copy( space, _x_ref, _s.x );
-        _lists_valid = true;
+        Kokkos::deep_copy( space, _x_ref_velocity, _s.x );
+        _velocity_list_valid = true;
         if ( _profile )
-            ++_times.list_builds;
+            ++_times.velocity_list_builds;
+    }
+
+    void rebuildPressureList( const ExecutionSpace& space )
+    {
+        _search_pressure.build( space, _s.x, _s.n, _fluid + _walls, _list_pressure );
+        Kokkos::deep_copy( space, _x_ref_pressure, _s.x );
+        _pressure_list_valid = true;
+        if ( _profile )
+            ++_times.pressure_list_builds;
     }
 
     // Renumbers the fluid particles in cell order, for memory locality; ids go with them. Wall and dummy
@@ -700,8 +728,8 @@ class Solver : public SolverBase
     Particles<memory> _s, _spare;
     int _fluid = 0, _walls = 0;
     NeighborList<memory> _list_velocity, _list_pressure;
-    vector_view _x_ref;
-    bool _lists_valid = false;
+    vector_view _x_ref_velocity, _x_ref_pressure; // where each list was built
+    bool _velocity_list_valid = false, _pressure_list_valid = false;
     vector_view _lap_u, _grad_p, _du;
     Kokkos::View<double*, memory> _n_star, _p_unknowns, _pair_weights;
     PressureAssembly<ExecutionSpace, memory> _ppe;

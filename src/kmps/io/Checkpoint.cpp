@@ -25,6 +25,8 @@ void writeCheckpoint( const std::string& path, const Checkpoint& c )
         writeDataset( file, "position", H5T_NATIVE_DOUBLE, s.x.data(), n, 3 );
         writeDataset( file, "velocity", H5T_NATIVE_DOUBLE, s.u.data(), n, 3 );
         writeDataset( file, "reference_position", H5T_NATIVE_DOUBLE, s.x_ref.data(), n, 3 );
+        if ( !s.x_ref_velocity.empty() )
+            writeDataset( file, "velocity_reference_position", H5T_NATIVE_DOUBLE, s.x_ref_velocity.data(), n, 3 );
         writeDataset( file, "pressure", H5T_NATIVE_DOUBLE, s.p.data(), n, 1 );
         writeDataset( file, "number_density", H5T_NATIVE_DOUBLE, s.density.data(), n, 1 );
         writeDataset( file, "number_density_prev", H5T_NATIVE_DOUBLE, s.density_prev.data(), n, 1 );
@@ -65,6 +67,9 @@ Checkpoint readCheckpoint( const std::string& path )
         s.x = readDataset<double>( file, path, "position", H5T_NATIVE_DOUBLE, 3 );
         s.u = readDataset<double>( file, path, "velocity", H5T_NATIVE_DOUBLE, 3 );
         s.x_ref = readDataset<double>( file, path, "reference_position", H5T_NATIVE_DOUBLE, 3 );
+        // Checkpoints before the two lists were kept apart have one reference for both.
+        if ( H5Lexists( file, "velocity_reference_position", H5P_DEFAULT ) > 0 )
+            s.x_ref_velocity = readDataset<double>( file, path, "velocity_reference_position", H5T_NATIVE_DOUBLE, 3 );
         s.p = readDataset<double>( file, path, "pressure", H5T_NATIVE_DOUBLE, 1 );
         s.density = readDataset<double>( file, path, "number_density", H5T_NATIVE_DOUBLE, 1 );
         s.density_prev = readDataset<double>( file, path, "number_density_prev", H5T_NATIVE_DOUBLE, 1 );
@@ -78,7 +83,8 @@ Checkpoint readCheckpoint( const std::string& path )
         c.next_output = readAttribute<double>( file, path, "next_output", H5T_NATIVE_DOUBLE );
         c.threads = readAttribute<int>( file, path, "threads", H5T_NATIVE_INT );
         const std::size_t n = s.type.size();
-        if ( s.x.size() != 3 * n || s.u.size() != 3 * n || s.x_ref.size() != 3 * n || s.p.size() != n ||
+        if ( s.x.size() != 3 * n || s.u.size() != 3 * n || s.x_ref.size() != 3 * n ||
+             ( !s.x_ref_velocity.empty() && s.x_ref_velocity.size() != 3 * n ) || s.p.size() != n ||
              s.density.size() != n || s.density_prev.size() != n || s.id.size() != n )
             throw std::runtime_error( path + ": datasets of different lengths" );
     }
