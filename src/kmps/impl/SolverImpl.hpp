@@ -143,8 +143,8 @@ class Solver : public SolverBase
             throw BlowUp( os.str() );
         }
 
-        // Stage 1 for the velocity radius at the current positions x^k, where its only use is (the pressure list and
-        // n^k at x^k were done at the end of the last step, or by the constructor).
+        // Stage 1 for the velocity radius at the current positions x^k, its only use (the pressure list and n^k at
+        // x^k were done at the end of the last step, or by the constructor).
         timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space ); } );
 
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
@@ -235,10 +235,15 @@ class Solver : public SolverBase
         // 1-2 at the new positions x^{k+1}, for the next step and for the writers: n^{k+1}; n^k becomes n^{k-1}.
         std::swap( _s.density, _s.density_prev );
         if ( c.reorder_interval > 0 && _step % c.reorder_interval == 0 )
+        {
             timed( space, StageTimes::Reorder, [&] {
                 reorder( space );
                 _velocity_list_valid = _pressure_list_valid = false;
             } );
+            // The velocity list is stale after the renumbering: rebuilt at once, so that no state (a checkpoint)
+            // holds a list and a reference position of the old numbering.
+            timed( space, StageTimes::Neighbors, [&] { rebuildVelocityList( space ); } );
+        }
         timed( space, StageTimes::Neighbors, [&] { updatePressureList( space ); } );
         // 5c. Particle shifting (an option, not in the paper), at x^{k+1}; the lists are checked again after.
         if ( c.shifting > 0.0 )
@@ -534,8 +539,8 @@ class Solver : public SolverBase
                  viewBytes( s->density_prev ) + viewBytes( s->type ) + viewBytes( s->id );
         for ( const auto* l : { &_list_velocity, &_list_pressure } )
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
-        b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) + viewBytes( _du ) +
-             viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
+        b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) +
+             viewBytes( _du ) + viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
         b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
     }
