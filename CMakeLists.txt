@@ -39,8 +39,9 @@ if(KMPS_ARCH_NATIVE AND NOT Kokkos_ENABLE_CUDA)
   if(KMPS_HAVE_MARCH_NATIVE)
     # Without contraction: a*b+c stays two roundings whether or not a loop is vectorized, so that the Serial and
     # OpenMP backends (and the vectorized and plain rows) agree to the bit. Without trapping math: the compiler may
-    # compute a value a branch does not use (IEEE results unchanged; kmps sets no FP traps). Without it GCC 12
-    # vectorizes the log weight's loop only with AVX-512's masks, not with AVX2 (the 3D step 1.4x slower there).
+    # compute a value a branch does not use (IEEE results unchanged; kmps sets no FP traps), which lets GCC 12
+    # vectorize branchy loops with AVX2 (it did so for the log weight before the table log, Weight.hpp, was
+    # written with AVX2 intrinsics).
     add_compile_options(-march=native -ffp-contract=off -fno-trapping-math)
   endif()
 endif()

@@ -46,8 +46,8 @@ double mulAdd( const double a, const double t, const double c )
 }
 
 // log x for finite normal x > 0, within 1 ulp of the libm log (2 ulp, below 1e-18 absolute, where |log x| < 0.01),
-// as straight-line arithmetic with one table read, for the CPUs whose rows take their weights four at a time
-// (logWeightsOfSquared below; on others the math library's log serves). x = 2^e m with m in [c0, 2 c0), c0 =
+// as straight-line arithmetic with one table read, for CPUs with AVX2 (with FMA as well, rows take their weights
+// four at a time by logWeightsOfSquared below; GPUs and older CPUs use the math library's log). x = 2^e m with m in [c0, 2 c0), c0 =
 // 0.708984375, taken from the bits; m's interval among 128 of equal width in the bits (the 7 bits after the
 // exponent) gives 1 / c and log c from a table, c the interval's middle (1 exactly in the interval around 1);
 // then log x = e ln 2 + log c + log1p(r), r = m / c - 1 formed by one fused multiply-add, |r| <= 2^-8, log1p by
@@ -86,8 +86,8 @@ inline const LogTable log_table;
 
 constexpr double ln2_hi = 6.93147180369123816490e-01, ln2_lo = 1.90821492927058770002e-10; // hi + lo = ln 2; e hi exact
 
-// log m / c for r = m / c - 1: r + r^2 (-1/2 + r (1/3 - r/4 + r^2 (1/5 - r/6) + r^4 / 7)), the same operations in
-// the four-wide form below.
+// log1p(r) = r + r^2 (-1/2 + r (1/3 - r/4 + r^2 (1/5 - r/6) + r^4 / 7)), by the same operations as the four-wide
+// form below.
 KOKKOS_INLINE_FUNCTION
 double logOfPositive( const double x )
 {
