@@ -119,6 +119,79 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
             }
 }
 
+// A list built with a cutoff shorter than the cells' radius (the velocity list without its skin): exactly the pairs
+// within the cutoff (brute force), and each row the full-radius row's entries within the cutoff, in the same order,
+// so that the sums over it are the full row's to the bit; for every cell size, with fixed blocks, in 2D and 3D.
+TYPED_TEST( Neighbors, ShorterCutoffKeepsTheFullRowsPairsWithinItInOrder )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    std::mt19937 rng( 5 );
+    for ( int dim : { 2, 3 } )
+        for ( int m : { 1, 2, 4 } )
+        {
+            const int n = dim == 2 ? 3000 : 4000;
+            const double radius = 0.05, cutoff = 0.037;
+            Box box;
+            for ( int d = 0; d < dim; ++d )
+                box.hi[d] = dim == 2 ? 0.5 : 0.25;
+            std::uniform_real_distribution<double> u( -0.02, 1.02 );
+            HostParticles h;
+            for ( int i = 0; i < n; ++i )
+            {
+                for ( int d = 0; d < 3; ++d )
+                    h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
+                h.type.push_back( Fluid );
+                h.id.push_back( i );
+            }
+            auto s = toDevice<mem>( h );
+            NeighborSearch<exec, mem> search( box, dim, radius, radius / ( m + 0.5 ) );
+            ASSERT_EQ( search.cellsPerRadius(), m );
+            NeighborList<mem> full, cut;
+            search.build( exec(), s.x, n, full );
+            search.build( exec(), s.x, n, n, cut, cutoff );
+            EXPECT_EQ( cut.radius, cutoff );
+            const std::string what = std::to_string( dim ) + "D m " + std::to_string( m ) + " cutoff";
+            const long total = expectBruteForce( h, cut, cutoff, what );
+            EXPECT_GT( total, 5L * n ) << "the test must exercise real neighborhoods";
+            const auto fo = test::toHostView( full.offsets ), co = test::toHostView( cut.offsets );
+            const auto fn = test::toHostView( full.neighbors ), cn = test::toHostView( cut.neighbors );
+            for ( int i = 0; i < n; ++i )
+            {
+                std::vector<int> kept;
+                for ( int k = fo( i ); k < fo( i + 1 ); ++k )
+                {
+                    const int j = fn( k );
+                    const double dx = h.x[3 * j] - h.x[3 * i], dy = h.x[3 * j + 1] - h.x[3 * i + 1],
+                                 dz = h.x[3 * j + 2] - h.x[3 * i + 2];
+                    if ( dx * dx + dy * dy + dz * dz < cutoff * cutoff )
+                        kept.push_back( j );
+                }
+                const std::vector<int> got( cn.data() + co( i ), cn.data() + co( i + 1 ) );
+                ASSERT_EQ( got, kept ) << what << " particle " << i;
+            }
+        }
+}
+
+// The skin a list used once a step is built with: kept while it is expected to serve more steps than its break-even
+// f / (2 - f), f = ((re + skin) / re)^dim, dropped beyond that, in numbers worked by hand.
+TEST( Neighbors, SkinIsKeptOnlyWhereItPays )
+{
+    // 2D, re = 4, skin 0.25: f = 1.12890625, break-even 1.2962 steps; the list lasts skin / (2 step) steps.
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 2, 0.05 ), 0.25 ) << "2.5 steps";
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 2, 0.0964 ), 0.25 ) << "1.2967 steps";
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 2, 0.0965 ), 0.0 ) << "1.2953 steps";
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 2, 0.2 ), 0.0 ) << "0.625 steps (the 2D dam break at Courant 0.2)";
+    // 3D, re = 4, skin 0.25: f = 1.19946, break-even 1.4984 steps.
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 3, 0.0834 ), 0.25 ) << "1.4988 steps";
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 3, 0.0835 ), 0.0 ) << "1.4970 steps";
+    // Nothing moves: any skin lasts; no skin, or one that makes the list twice as dear: none.
+    EXPECT_EQ( skinThatPays( 0.25, 4.0, 3, 0.0 ), 0.25 );
+    EXPECT_EQ( skinThatPays( 0.0, 4.0, 2, 0.1 ), 0.0 );
+    EXPECT_EQ( skinThatPays( 1.7, 4.0, 2, 1.0e-6 ), 0.0 ) << "f = 2.02";
+    EXPECT_EQ( skinThatPays( 1.6, 4.0, 2, 1.0e-6 ), 1.6 ) << "f = 1.96, break-even 49 steps, 8e5 expected";
+}
+
 // Two lists with the same rows, entry for entry and in the same order.
 template <class Mem>
 void expectSameRows( const NeighborList<Mem>& list, const NeighborList<Mem>& expected, const int rows,

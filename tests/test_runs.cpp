@@ -111,17 +111,24 @@ TYPED_TEST( Runs, NeighborSkinChangesOnlyRoundoff )
             solver->step();
         steps[r] = solver->stageTimes().steps;
         const long velocity = solver->stageTimes().velocity_list_builds;
+        const long unskinned = solver->stageTimes().velocity_list_builds_without_skin;
         const long pressure = solver->stageTimes().pressure_list_builds;
         if ( r == 0 )
         {
             // (not at the first step's, where nothing has moved since the constructor built it)
             EXPECT_EQ( velocity, steps[r] - 1 ) << "skin 0: the velocity list rebuilt at its one use per step";
+            EXPECT_EQ( unskinned, velocity );
             EXPECT_GE( pressure, 2 * steps[r] ) << "skin 0: the pressure list rebuilt at each of its two uses";
         }
         else
         {
-            EXPECT_LT( velocity, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
-            EXPECT_LT( pressure, steps[r] / 2 ) << "skin 0.8 l0: lists reused";
+            EXPECT_LT( pressure, steps[r] / 2 ) << "skin 0.8 l0: the pressure list reused";
+            // The velocity list keeps its skin while the flow is slow, and is built without it once the fastest
+            // particle moves 0.2 l0 a step (Courant 0.2), where the skin of 0.8 l0 would not pay (skinThatPays):
+            // both kinds of list in one run, each giving the sums of an exact one.
+            EXPECT_LT( velocity, steps[r] - 1 ) << "skin 0.8 l0: the velocity list reused early on";
+            EXPECT_GT( unskinned, 0 ) << "and built without its skin later";
+            EXPECT_LT( unskinned, velocity );
         }
         result[r] = solver->snapshot();
     }

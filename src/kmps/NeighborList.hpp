@@ -49,6 +49,20 @@ inline constexpr unsigned int fill_lanes[16] = { 0x00000000u, 0x00000000u, 0x000
                                                  0x00000302u, 0x00030200u, 0x00030201u, 0x03020100u };
 #endif
 
+// The cell side a list is built from, for a list of radius R over particles of spacing l0. Where the fill takes
+// candidates eight or four at a time (CPUs with AVX-512 or AVX2), cells as wide as the radius: a row then visits
+// 3 (2D) or 9 (3D) long ranges of candidates, whose count (27 R^3 in 3D against 9.6 R^3 with cells of R / 4)
+// costs less than the many short ranges of finer cells (3D dam break, both lists built every step: neighbor search
+// 32 ms with cells of R / 4, 27 with R / 2, 20 with R; 2D paper case 0.40, 0.36, 0.31 ms; README, Performance).
+// Elsewhere (GPUs: a thread a row, every candidate a load) cells of about l0 (up to R / 4), as before.
+template <class MemorySpace>
+double listCellSide( const double radius, const double l0 )
+{
+    constexpr bool vector_fill = ( KMPS_FILL_AVX512 || KMPS_FILL_AVX2 ) &&
+                                 Kokkos::SpaceAccessibility<Kokkos::HostSpace, MemorySpace>::accessible;
+    return vector_fill ? radius : l0;
+}
+
 template <class MemorySpace>
 struct NeighborList
 {
@@ -98,25 +112,7 @@ class NeighborSearch
                                                      static_cast<int>( std::floor( radius / min_cell ) ) ) )
                              : 2 )
     {
-        // The reach along x of the row of cells at offsets (dy, dz): the largest |dx| for which two points of
-        // cells 0 and (dx, dy, dz) can be closer than the radius (their gap is max(|d| - 1, 0) h per axis), or -1.
-        // The border case gap = radius is kept, so that a round-off in the cell index cannot lose a pair.
-        const int m = _m;
-        for ( int k = 0; k < stencil_width * stencil_width; ++k )
-            _reach[k] = -1;
-        for ( int dz = -m; dz <= m; ++dz )
-            for ( int dy = -m; dy <= m; ++dy )
-            {
-                const int gy = std::max( std::abs( dy ) - 1, 0 ), gz = std::max( std::abs( dz ) - 1, 0 );
-                int reach = -1;
-                for ( int dx = 0; dx <= m; ++dx )
-                {
-                    const int gx = std::max( dx - 1, 0 );
-                    if ( gx * gx + gy * gy + gz * gz <= m * m )
-                        reach = dx;
-                }
-                _reach[( dy + m ) + stencil_width * ( dz + m )] = reach;
-            }
+        findReach( _m, _reach );
         _block_end[0] = _block_end[1] = _block_end[2] = std::numeric_limits<int>::max();
         for ( int d = 0; d < 3; ++d )
         {
@@ -175,13 +171,15 @@ class NeighborSearch
         build( space, x, n, n, list );
     }
 
-    // Rows for particles [0, rows), against all n.
+    // Rows for particles [0, rows), against all n, of the neighbors within `cutoff` (at most the radius the cells
+    // were made for: the same cells, so a row holds the pairs of the full-radius row that are within the cutoff, in
+    // the same order).
     void build( const ExecutionSpace& space, const position_view& x, const int n, const int rows,
-                NeighborList<MemorySpace>& list )
+                NeighborList<MemorySpace>& list, const double cutoff = 0.0 )
     {
         ScopedRegion region( "kmps::neighbors" );
         buildCells( space, x, n );
-        buildList( space, x, rows, list );
+        buildList( space, x, rows, list, cutoff );
     }
 
     // The cell list alone, count -> scan -> fill, each cell sorted by particle index.
@@ -441,16 +439,23 @@ class NeighborSearch
     // neighbor (also those past the capacity, which then grows and the pass is repeated, rarely); a scan packs the
     // rows into the list. The first build counts first, to size the rows. (Public because nvcc refuses device
     // lambdas in private member functions.)
-    void buildList( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list )
+    void buildList( const ExecutionSpace& space, const position_view& x, const int n, NeighborList<MemorySpace>& list,
+                    const double cutoff = 0.0 )
     {
+        const double radius = cutoff > 0.0 && cutoff < _radius ? cutoff : _radius;
         if ( static_cast<int>( list.offsets.extent( 0 ) ) < n + 1 )
             list.offsets = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::offsets" ),
                                      n + 1 );
         if ( static_cast<int>( _row_count.extent( 0 ) ) < n )
             _row_count = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::row_count" ), n );
-        list.radius = _radius;
+        list.radius = radius;
         list.rows = n;
-        const CellGrid grid = cellGrid( x );
+        CellGrid grid = cellGrid( x );
+        if ( radius < _radius ) // a shorter cutoff: the pairs within it, from the rows of cells it can reach
+        {
+            grid.r2max = radius * radius;
+            findReach( _m * radius / _radius, grid.reach );
+        }
         auto count = _row_count;
         if ( n == 0 ) // no rows (a rank that holds no fluid): an empty list
         {
@@ -556,6 +561,29 @@ class NeighborSearch
     }
 
   private:
+    // The reach along x of the row of cells at offsets (dy, dz): the largest |dx| for which two points of cells 0
+    // and (dx, dy, dz) can be closer than `cells` cell sides (their gap is max(|d| - 1, 0) h per axis), or -1. The
+    // border case gap = that distance is kept, so that a round-off in the cell index cannot lose a pair.
+    void findReach( const double cells, int* const reach_of_row ) const
+    {
+        const int m = _m;
+        for ( int k = 0; k < stencil_width * stencil_width; ++k )
+            reach_of_row[k] = -1;
+        for ( int dz = -m; dz <= m; ++dz )
+            for ( int dy = -m; dy <= m; ++dy )
+            {
+                const int gy = std::max( std::abs( dy ) - 1, 0 ), gz = std::max( std::abs( dz ) - 1, 0 );
+                int reach = -1;
+                for ( int dx = 0; dx <= m; ++dx )
+                {
+                    const int gx = std::max( dx - 1, 0 );
+                    if ( gx * gx + gy * gy + gz * gz <= cells * cells )
+                        reach = dx;
+                }
+                reach_of_row[( dy + m ) + stencil_width * ( dz + m )] = reach;
+            }
+    }
+
     // Room for the largest row seen and an eighth more, so that a list slowly filling up is not rebuilt twice.
     void growRows( const int most ) { _row_capacity = std::max( _row_capacity, most + most / 8 + 8 ); }
 
@@ -583,6 +611,22 @@ class NeighborSearch
     bool _near_valid = false;
     bool _keep_near = false; // the next full build keeps `_near` (setBlocks with same_fixed_positions)
 };
+
+// The skin for a list of radius re used once a step, where the fastest particle moves `step` a step: the list
+// lasts some skin / (2 step) steps, and a build and a use cost about alike (both visit the row's pairs; a skin makes
+// both f = ((re + skin) / re)^dim times dearer), so the skin pays where it is expected to serve more than
+// f / (2 - f) steps, the break-even. Elsewhere (a 2D dam break after its first steps, a 3D one after the impact)
+// 0: the list is built at re itself, and again at each use. Only when lists are built moves: the sums are those
+// of an exact list either way.
+inline double skinThatPays( const double skin, const double re, const int dim, const double step )
+{
+    if ( !( skin > 0.0 ) )
+        return 0.0;
+    if ( !( step > 0.0 ) ) // nothing moves: the list lasts
+        return skin;
+    const double f = std::pow( ( re + skin ) / re, dim );
+    return f < 2.0 && skin / ( 2.0 * step ) > f / ( 2.0 - f ) ? skin : 0.0;
+}
 
 // The largest displacement of particles [0, n) between two position sets: a Verlet list built at x_ref with a
 // skin s serves positions x while 2 * maxDisplacement(x, x_ref) < s.

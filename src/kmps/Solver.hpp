@@ -48,6 +48,7 @@ struct StageTimes
     double cg_setup_seconds = 0.0;     // preconditioner setup (AMG), inside the CG stage
     double cg_bytes = 0.0;             // bytes the iterations must move, summed
     long velocity_list_builds = 0, pressure_list_builds = 0;
+    long velocity_list_builds_without_skin = 0; // of velocity_list_builds: at re itself (the skin would not pay)
     static const char* name( int stage )
     {
         static const char* const names[count] = { "neighbor search", "number density", "PPE assembly", "CG",

@@ -59,6 +59,12 @@ HostParticles orderedForSolver( const HostParticles& in, const Search& search )
     return out;
 }
 
+// The radius the velocity list is built for: the larger radius (the collisions may use the list too) and the skin.
+inline double velocitySearchRadius( const Case& c )
+{
+    return ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0;
+}
+
 template <class ExecutionSpace>
 class Solver : public SolverBase
 {
@@ -70,10 +76,13 @@ class Solver : public SolverBase
         : _case( c )
         , _op_velocity( makeOperator( c.weight, c.dim, c.l0, c.velocity_radius ) )
         , _op_pressure( makeOperator( c.weight, c.dim, c.l0, c.pressure_radius ) )
-        , _search_velocity( domainBox( c ), c.dim,
-                            ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0, c.l0 )
-        , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0, c.l0 )
-        , _s( toDevice<memory>( orderedForSolver( initial, _search_velocity ) ) )
+        , _search_velocity( domainBox( c ), c.dim, velocitySearchRadius( c ),
+                            listCellSide<typename memory::memory_space>( velocitySearchRadius( c ), c.l0 ) )
+        , _search_pressure( domainBox( c ), c.dim, ( c.pressure_radius + c.neighbor_skin ) * c.l0,
+                            listCellSide<typename memory::memory_space>( ( c.pressure_radius + c.neighbor_skin ) * c.l0,
+                                                                         c.l0 ) )
+        , _order_cells( domainBox( c ), c.dim, velocitySearchRadius( c ), c.l0 )
+        , _s( toDevice<memory>( orderedForSolver( initial, _order_cells ) ) )
         , _spare( initial.size() )
         , _x_ref_velocity(
               Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::velocity_reference_position" ),
@@ -116,7 +125,7 @@ class Solver : public SolverBase
         ExecutionSpace space;
         // Dummy particles carry no pressure: p = 0 for good (the scatter after each solve skips them).
         Kokkos::deep_copy( space, Kokkos::subview( _s.p, Kokkos::make_pair( _fluid + _walls, _s.n ) ), 0.0 );
-        rebuildVelocityList( space );
+        rebuildVelocityList( space, c.dt_max );
         rebuildPressureList( space );
         densityAtCurrentPositions( space );
         Kokkos::deep_copy( space, _s.density_prev, _s.density );
@@ -145,7 +154,7 @@ class Solver : public SolverBase
 
         // Stage 1 for the velocity radius at the current positions x^k, its only use (the pressure list and n^k at
         // x^k were done at the end of the last step, or by the constructor).
-        timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space ); } );
+        timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space, dt ); } );
 
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         timed( space, StageTimes::Prediction, [&] {
@@ -242,7 +251,7 @@ class Solver : public SolverBase
             } );
             // The velocity list is stale after the renumbering: rebuilt at once, so that no state (a checkpoint)
             // holds a list and a reference position of the old numbering.
-            timed( space, StageTimes::Neighbors, [&] { rebuildVelocityList( space ); } );
+            timed( space, StageTimes::Neighbors, [&] { rebuildVelocityList( space, dt ); } );
         }
         timed( space, StageTimes::Neighbors, [&] { updatePressureList( space ); } );
         // 5c. Particle shifting (an option, not in the paper), at x^{k+1}; the lists are checked again after.
@@ -421,6 +430,7 @@ class Solver : public SolverBase
         copy3( _s.u, s.u );
         copy3( _x_ref_pressure, s.x_ref );
         copy3( _x_ref_velocity, s.x_ref_velocity );
+        s.velocity_skin = _velocity_skin;
         copy1( _s.p, s.p );
         copy1( _s.density, s.density );
         copy1( _s.density_prev, s.density_prev );
@@ -496,7 +506,9 @@ class Solver : public SolverBase
         _u_max = s.u_max;
         // The lists as the run last built them, at the positions it built them at.
         ExecutionSpace space;
-        _search_velocity.build( space, _x_ref_velocity, _s.n, _fluid, _list_velocity );
+        _velocity_skin = s.velocity_skin >= 0.0 ? std::min( s.velocity_skin, _case.neighbor_skin * _case.l0 )
+                                                : _case.neighbor_skin * _case.l0;
+        _search_velocity.build( space, _x_ref_velocity, _s.n, _fluid, _list_velocity, velocityCutoff() );
         _search_pressure.build( space, _x_ref_pressure, _s.n, _fluid + _walls, _list_pressure );
         _velocity_list_valid = _pressure_list_valid = true;
         // A state without n^k (a perturbed one, kmps-stability): n^k from its positions, as the step that made
@@ -541,7 +553,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) +
              viewBytes( _du ) + viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
-        b += _search_velocity.bytes() + _search_pressure.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
+        b += _search_velocity.bytes() + _search_pressure.bytes() + _order_cells.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
     }
 
@@ -578,31 +590,47 @@ class Solver : public SolverBase
     // was built: the velocity radius's for the fluid rows, used at the start of a step (x^k) only, and the pressure
     // radius's for the fluid and wall rows, used at x* and at x^{k+1} (and by the collisions at x^k). Kept apart, the
     // dear velocity list is rebuilt at most once a step, however often the pressure list is.
-    void updateVelocityList( const ExecutionSpace& space )
+    void updateVelocityList( const ExecutionSpace& space, const double dt )
     {
-        if ( !listValid( space, _velocity_list_valid, _x_ref_velocity ) )
-            rebuildVelocityList( space );
+        if ( !listValid( space, _velocity_list_valid, _x_ref_velocity, _velocity_skin ) )
+            rebuildVelocityList( space, dt );
     }
 
     void updatePressureList( const ExecutionSpace& space )
     {
-        if ( !listValid( space, _pressure_list_valid, _x_ref_pressure ) )
+        if ( !listValid( space, _pressure_list_valid, _x_ref_pressure, _case.neighbor_skin * _case.l0 ) )
             rebuildPressureList( space );
     }
 
-    bool listValid( const ExecutionSpace& space, const bool built, const vector_view& x_ref ) const
+    bool listValid( const ExecutionSpace& space, const bool built, const vector_view& x_ref, const double skin ) const
     {
-        return built && verletListValid( maxDisplacement( space, _s.x, x_ref, _fluid ),
-                                         _case.neighbor_skin * _case.l0 );
+        return built && verletListValid( maxDisplacement( space, _s.x, x_ref, _fluid ), skin );
     }
 
-    void rebuildVelocityList( const ExecutionSpace& space )
+    // The velocity list's skin, chosen at each build (skinThatPays): the fastest particle moves u_max dt a step.
+    double chooseVelocitySkin( const double dt ) const
     {
-        _search_velocity.build( space, _s.x, _s.n, _fluid, _list_velocity );
+        return skinThatPays( _case.neighbor_skin * _case.l0, std::max( _case.velocity_radius, _case.pressure_radius ) * _case.l0,
+                             _case.dim, _u_max * dt );
+    }
+
+    // The velocity list's radius: re plus its skin.
+    double velocityCutoff() const
+    {
+        return std::max( _case.velocity_radius, _case.pressure_radius ) * _case.l0 + _velocity_skin;
+    }
+
+    void rebuildVelocityList( const ExecutionSpace& space, const double dt )
+    {
+        _velocity_skin = chooseVelocitySkin( dt );
+        _search_velocity.build( space, _s.x, _s.n, _fluid, _list_velocity, velocityCutoff() );
         Kokkos::deep_copy( space, _x_ref_velocity, _s.x );
         _velocity_list_valid = true;
         if ( _profile )
+        {
             ++_times.velocity_list_builds;
+            _times.velocity_list_builds_without_skin += _velocity_skin == 0.0;
+        }
     }
 
     void rebuildPressureList( const ExecutionSpace& space )
@@ -615,13 +643,14 @@ class Solver : public SolverBase
     }
 
     // Renumbers the fluid particles in cell order, for memory locality; ids go with them. Wall and dummy
-    // particles never move and keep the order the constructor gave them. The cells are the velocity list's, so
-    // that its rows visit their neighbors in nearly increasing index order.
+    // particles never move and keep the order the constructor gave them. The cells are of about l0
+    // (`_order_cells`): particles near in space are near in memory for every stage, and a list's rows, which visit
+    // their candidates cell by cell and each cell by index, come in nearly increasing index order.
     void reorder( const ExecutionSpace& space )
     {
         ScopedRegion region( "kmps::reorder" );
-        _search_velocity.buildCells( space, _s.x, _fluid );
-        const auto order = _search_velocity.cellParticles();
+        _order_cells.buildCells( space, _s.x, _fluid );
+        const auto order = _order_cells.cellParticles();
         const auto from = _s;
         const auto to = _spare;
         const int fluid = _fluid;
@@ -730,11 +759,15 @@ class Solver : public SolverBase
     Case _case;
     Operator _op_velocity, _op_pressure;
     NeighborSearch<ExecutionSpace, memory> _search_velocity, _search_pressure;
+    // Cells of about l0 that give the particles their order (constructor, reorder): finer than the lists' cells where
+    // those are coarse, for the locality of every stage's rows (the CG's above all).
+    NeighborSearch<ExecutionSpace, memory> _order_cells;
     Particles<memory> _s, _spare;
     int _fluid = 0, _walls = 0;
     NeighborList<memory> _list_velocity, _list_pressure;
     vector_view _x_ref_velocity, _x_ref_pressure; // where each list was built
     bool _velocity_list_valid = false, _pressure_list_valid = false;
+    double _velocity_skin = 0.0; // [m] the skin the velocity list was last built with
     vector_view _lap_u, _grad_p, _du;
     Kokkos::View<double*, memory> _n_star, _p_unknowns, _pair_weights;
     PressureAssembly<ExecutionSpace, memory> _ppe;

@@ -57,6 +57,7 @@ struct Sample
     double cg_iteration = 0.0;            // s per iteration
     double cg_bandwidth = 0.0;            // B/s
     double velocity_builds = 0.0;         // list rebuilds per step
+    double velocity_unskinned = 0.0;      // of them, built without a skin (a fraction)
     double pressure_builds = 0.0;
     double cg_setup = 0.0;                // s per step (AMG or deflation setup)
 };
@@ -122,6 +123,8 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
         s.cg_iteration = t.cg_iterations ? t.cg_iteration_seconds / t.cg_iterations : 0.0;
         s.cg_bandwidth = t.cg_iteration_seconds > 0.0 ? t.cg_bytes / t.cg_iteration_seconds : 0.0;
         s.velocity_builds = double( t.velocity_list_builds ) / t.steps;
+        s.velocity_unskinned =
+            t.velocity_list_builds ? double( t.velocity_list_builds_without_skin ) / t.velocity_list_builds : 0.0;
         s.pressure_builds = double( t.pressure_list_builds ) / t.steps;
         s.cg_setup = t.cg_setup_seconds / t.steps;
         solver_bytes = std::max( solver_bytes, solver->memoryBytes() );
@@ -147,6 +150,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
     const double cg_time = med( []( const Sample& x ) { return x.cg_iteration; } );
     const double cg_bw = med( []( const Sample& x ) { return x.cg_bandwidth; } );
     const double velocity_builds = med( []( const Sample& x ) { return x.velocity_builds; } );
+    const double velocity_unskinned = med( []( const Sample& x ) { return x.velocity_unskinned; } );
     const double pressure_builds = med( []( const Sample& x ) { return x.pressure_builds; } );
     const double cg_setup = med( []( const Sample& x ) { return x.cg_setup; } );
     const double host_peak = peakHostBytes();
@@ -174,8 +178,9 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
         std::printf( "  deflation setup   %.3f ms/step (inside the CG stage: aggregates of %g l0, A Z, E = Z^T A Z "
                      "factored)\n",
                      1e3 * cg_setup, c.deflation );
-    std::printf( "  neighbor lists    rebuilds/step: velocity radius %.2f, pressure radius %.2f (skin %.3g l0)\n",
-                 velocity_builds, pressure_builds, c.neighbor_skin );
+    std::printf( "  neighbor lists    rebuilds/step: velocity radius %.2f (%.0f %% of them without the skin, where "
+                 "it would not pay), pressure radius %.2f (skin %.3g l0)\n",
+                 velocity_builds, 100.0 * velocity_unskinned, pressure_builds, c.neighbor_skin );
     std::printf( "  memory            peak host %.1f MiB; solver arrays %.1f MiB (%s), %.0f B/particle\n",
                  host_peak / 1048576.0, solver_bytes / 1048576.0,
                  options.backend == "cuda" ? "device" : "host", double( solver_bytes ) / n );
@@ -200,6 +205,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
            << ",\n  \"stream_triad_bytes_per_second\": " << stream
            << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
            << ",\n  \"velocity_list_rebuilds_per_step\": " << velocity_builds
+           << ",\n  \"velocity_list_rebuilds_without_skin\": " << velocity_unskinned
            << ",\n  \"pressure_list_rebuilds_per_step\": " << pressure_builds << ",\n  \"peak_host_bytes\": " << host_peak
            << ",\n  \"solver_bytes\": " << solver_bytes
            << ",\n  \"bytes_per_particle\": " << double( solver_bytes ) / n << "\n}\n";

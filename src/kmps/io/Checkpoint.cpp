@@ -39,6 +39,8 @@ void writeCheckpoint( const std::string& path, const Checkpoint& c )
         writeAttribute( file, "step", H5T_NATIVE_LONG, s.step );
         writeAttribute( file, "time", H5T_NATIVE_DOUBLE, s.time );
         writeAttribute( file, "u_max", H5T_NATIVE_DOUBLE, s.u_max );
+        if ( s.velocity_skin >= 0.0 )
+            writeAttribute( file, "velocity_list_skin", H5T_NATIVE_DOUBLE, s.velocity_skin );
         writeAttribute( file, "frames", H5T_NATIVE_INT, c.frames );
         writeAttribute( file, "next_output", H5T_NATIVE_DOUBLE, c.next_output );
         writeAttribute( file, "threads", H5T_NATIVE_INT, c.threads );
@@ -70,6 +72,9 @@ Checkpoint readCheckpoint( const std::string& path )
         // Checkpoints before the two lists were kept apart have one reference for both.
         if ( H5Lexists( file, "velocity_reference_position", H5P_DEFAULT ) > 0 )
             s.x_ref_velocity = readDataset<double>( file, path, "velocity_reference_position", H5T_NATIVE_DOUBLE, 3 );
+        // Checkpoints before the velocity list chose its skin were built with the case's.
+        if ( H5Aexists( file, "velocity_list_skin" ) > 0 )
+            s.velocity_skin = readAttribute<double>( file, path, "velocity_list_skin", H5T_NATIVE_DOUBLE );
         s.p = readDataset<double>( file, path, "pressure", H5T_NATIVE_DOUBLE, 1 );
         s.density = readDataset<double>( file, path, "number_density", H5T_NATIVE_DOUBLE, 1 );
         s.density_prev = readDataset<double>( file, path, "number_density_prev", H5T_NATIVE_DOUBLE, 1 );

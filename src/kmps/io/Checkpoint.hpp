@@ -18,6 +18,7 @@ struct SolverState
     double u_max = 0.0; // [m/s] for the CFL condition of the next step
     std::vector<double> x, u, x_ref; // 3 per particle; x_ref: where the pressure list was built
     std::vector<double> x_ref_velocity; // where the velocity list was built (empty: at x_ref)
+    double velocity_skin = -1.0;        // [m] the skin it was built with (negative: the case's neighbor_skin)
     std::vector<double> p;
     std::vector<double> density, density_prev; // n^k and n^{k-1} (Eq. 7)
     std::vector<int> type;
