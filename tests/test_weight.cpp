@@ -59,23 +59,32 @@ TEST( Weight, InlinedLogWithinOneUlp )
 #if KMPS_LOG_WEIGHT_AVX2
 // The four-wide weights that rows use are the scalar ones to the bit (the kept weights and the probes' and
 // diagnostics' own must agree), also for the floor, re itself, beyond it and not-a-number.
-TEST( Weight, FourWideLogWeightsAreTheScalarOnesToTheBit )
+// Four lanes at a time by AVX2, eight by AVX-512 where the build has it: an even count of four-lane vectors runs
+// eight-wide only, an odd one ends with a four-wide vector (the first seven entries hold the special cases).
+TEST( Weight, VectorLogWeightsAreTheScalarOnesToTheBit )
 {
     std::mt19937_64 rng( 11 );
     std::uniform_real_distribution<double> r( 0.0, 4.5 );
     const double re2 = 16.0, floor2 = 1.0e-16 * re2;
-    std::vector<double> r2( 4096 ), w( r2.size() );
+    std::vector<double> r2( 4096 ), w( r2.size() + 1 );
     for ( auto& v : r2 )
         v = r( rng ) * r( rng );
     r2[0] = 0.0, r2[1] = re2, r2[2] = 1.0e300, r2[3] = std::nan( "" ), r2[4] = re2 * ( 1.0 - 1.0e-16 ), r2[5] = 1.0;
-    logWeightsOfSquared( r2.data(), w.data(), static_cast<int>( r2.size() / 4 ), re2, floor2 );
-    int differ = 0;
-    for ( std::size_t q = 0; q < r2.size(); ++q )
+    r2[6] = 1.0e-300;
+    for ( const int vectors : { 1024, 1023, 1 } )
     {
-        const double s = logWeightOfSquared( r2[q], re2, floor2 );
-        differ += std::memcmp( &s, &w[q], sizeof( s ) ) != 0;
+        std::fill( w.begin(), w.end(), -1.0 );
+        logWeightsOfSquared( r2.data(), w.data(), vectors, re2, floor2 );
+        int differ = 0;
+        for ( int q = 0; q < 4 * vectors; ++q )
+        {
+            const double s = logWeightOfSquared( r2[q], re2, floor2 );
+            differ += std::memcmp( &s, &w[q], sizeof( s ) ) != 0;
+        }
+        EXPECT_EQ( differ, 0 ) << vectors << " vectors";
+        EXPECT_EQ( w[4 * vectors], -1.0 ) << "nothing written past them";
     }
-    EXPECT_EQ( differ, 0 );
+    logWeightsOfSquared( r2.data(), w.data(), 1024, re2, floor2 );
     EXPECT_EQ( w[1], 0.0 );
     EXPECT_EQ( w[3], 0.0 );
     EXPECT_NEAR( w[5], std::log( 4.0 ), 1.0e-15 );

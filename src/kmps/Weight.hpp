@@ -137,10 +137,15 @@ double logWeightOfSquared( const double r2, const double re2, const double floor
 
 #if defined( __AVX2__ ) && defined( __FMA__ ) && !defined( __CUDA_ARCH__ )
 #define KMPS_LOG_WEIGHT_AVX2 1
-// w[q] = logWeightOfSquared(r2[q], re2, floor2) for q < 4 * vectors, four lanes at a time by AVX2 and FMA, each lane
-// by the operations of logOfPositive (the table's two entries of a lane read as one 16-byte load; GCC does not
-// vectorize the table read, and AVX2's gathers are slower here).
-inline void logWeightsOfSquared( const double* r2, double* w, const int vectors, const double re2, const double floor2 )
+#if defined( __AVX512F__ ) && defined( __AVX512DQ__ ) && !defined( KMPS_NO_AVX512_LOG )
+#define KMPS_LOG_WEIGHT_AVX512 1
+#else
+#define KMPS_LOG_WEIGHT_AVX512 0
+#endif
+namespace impl
+{
+// Four lanes of logWeightsOfSquared (below) at r2[0 .. 3].
+inline void logWeights4( const double* r2, double* w, const double re2, const double floor2 )
 {
     using impl::LogTable;
     const __m256i c0 = _mm256_set1_epi64x( static_cast<long long>( LogTable::c0_bits ) );
@@ -149,40 +154,97 @@ inline void logWeightsOfSquared( const double* r2, double* w, const int vectors,
     const __m256i interval_mask = _mm256_set1_epi64x( ( 1 << LogTable::interval_bits ) - 1 );
     const __m256d re2v = _mm256_set1_pd( re2 ), inv_re2 = _mm256_set1_pd( 1.0 / re2 ), floor2v = _mm256_set1_pd( floor2 );
     const double* const table = impl::log_table.entry;
-    for ( int v = 0; v < vectors; ++v )
-    {
-        const __m256d d2 = _mm256_loadu_pd( r2 + 4 * v );
-        const __m256d x = _mm256_mul_pd( _mm256_max_pd( d2, floor2v ), inv_re2 );
-        const __m256i u = _mm256_add_epi64( _mm256_sub_epi64( _mm256_castpd_si256( x ), c0 ), bias );
-        const __m256d e = _mm256_sub_pd( _mm256_castsi256_pd( _mm256_or_si256( _mm256_srli_epi64( u, 52 ), e_or ) ),
-                                         _mm256_set1_pd( 4503599627371520.0 ) );
-        const __m256d m = _mm256_castsi256_pd( _mm256_add_epi64( _mm256_and_si256( u, mantissa ), c0 ) );
-        const __m256i i = _mm256_and_si256( _mm256_srli_epi64( u, 52 - LogTable::interval_bits ), interval_mask );
-        const __m128i i01 = _mm256_castsi256_si128( i ), i23 = _mm256_extracti128_si256( i, 1 );
-        const __m128d a0 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i01 ) );
-        const __m128d a1 = _mm_load_pd( table + 2 * _mm_extract_epi64( i01, 1 ) );
-        const __m128d a2 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i23 ) );
-        const __m128d a3 = _mm_load_pd( table + 2 * _mm_extract_epi64( i23, 1 ) );
-        const __m256d a02 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a0 ), a2, 1 );
-        const __m256d a13 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a1 ), a3, 1 );
-        const __m256d inv_c = _mm256_unpacklo_pd( a02, a13 ), log_c = _mm256_unpackhi_pd( a02, a13 );
-        const __m256d r = _mm256_fmadd_pd( m, inv_c, _mm256_set1_pd( -1.0 ) );
-        const __m256d rr = _mm256_mul_pd( r, r ), r4 = _mm256_mul_pd( rr, rr );
-        __m256d p = _mm256_fmadd_pd( rr, _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 6.0 ), _mm256_set1_pd( 1.0 / 5.0 ) ),
-                                     _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 4.0 ), _mm256_set1_pd( 1.0 / 3.0 ) ) );
-        p = _mm256_fmadd_pd( r4, _mm256_set1_pd( 1.0 / 7.0 ), p );
-        const __m256d poly = _mm256_mul_pd( rr, _mm256_fmadd_pd( r, p, _mm256_set1_pd( -0.5 ) ) );
-        const __m256d hi = _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_hi ), log_c );
-        const __m256d t = _mm256_add_pd( hi, r );
-        const __m256d lo = _mm256_add_pd( _mm256_sub_pd( hi, t ), r );
-        const __m256d log_x =
-            _mm256_add_pd( t, _mm256_add_pd( _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_lo ), poly ), lo ) );
-        const __m256d inside = _mm256_cmp_pd( d2, re2v, _CMP_LT_OQ );
-        _mm256_storeu_pd( w + 4 * v, _mm256_and_pd( inside, _mm256_mul_pd( _mm256_set1_pd( -0.5 ), log_x ) ) );
-    }
+    const __m256d d2 = _mm256_loadu_pd( r2 );
+    const __m256d x = _mm256_mul_pd( _mm256_max_pd( d2, floor2v ), inv_re2 );
+    const __m256i u = _mm256_add_epi64( _mm256_sub_epi64( _mm256_castpd_si256( x ), c0 ), bias );
+    const __m256d e = _mm256_sub_pd( _mm256_castsi256_pd( _mm256_or_si256( _mm256_srli_epi64( u, 52 ), e_or ) ),
+                                     _mm256_set1_pd( 4503599627371520.0 ) );
+    const __m256d m = _mm256_castsi256_pd( _mm256_add_epi64( _mm256_and_si256( u, mantissa ), c0 ) );
+    const __m256i i = _mm256_and_si256( _mm256_srli_epi64( u, 52 - LogTable::interval_bits ), interval_mask );
+    const __m128i i01 = _mm256_castsi256_si128( i ), i23 = _mm256_extracti128_si256( i, 1 );
+    const __m128d a0 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i01 ) );
+    const __m128d a1 = _mm_load_pd( table + 2 * _mm_extract_epi64( i01, 1 ) );
+    const __m128d a2 = _mm_load_pd( table + 2 * _mm_cvtsi128_si64( i23 ) );
+    const __m128d a3 = _mm_load_pd( table + 2 * _mm_extract_epi64( i23, 1 ) );
+    const __m256d a02 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a0 ), a2, 1 );
+    const __m256d a13 = _mm256_insertf128_pd( _mm256_castpd128_pd256( a1 ), a3, 1 );
+    const __m256d inv_c = _mm256_unpacklo_pd( a02, a13 ), log_c = _mm256_unpackhi_pd( a02, a13 );
+    const __m256d r = _mm256_fmadd_pd( m, inv_c, _mm256_set1_pd( -1.0 ) );
+    const __m256d rr = _mm256_mul_pd( r, r ), r4 = _mm256_mul_pd( rr, rr );
+    __m256d p = _mm256_fmadd_pd( rr, _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 6.0 ), _mm256_set1_pd( 1.0 / 5.0 ) ),
+                                 _mm256_fmadd_pd( r, _mm256_set1_pd( -1.0 / 4.0 ), _mm256_set1_pd( 1.0 / 3.0 ) ) );
+    p = _mm256_fmadd_pd( r4, _mm256_set1_pd( 1.0 / 7.0 ), p );
+    const __m256d poly = _mm256_mul_pd( rr, _mm256_fmadd_pd( r, p, _mm256_set1_pd( -0.5 ) ) );
+    const __m256d hi = _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_hi ), log_c );
+    const __m256d t = _mm256_add_pd( hi, r );
+    const __m256d lo = _mm256_add_pd( _mm256_sub_pd( hi, t ), r );
+    const __m256d log_x = _mm256_add_pd( t, _mm256_add_pd( _mm256_fmadd_pd( e, _mm256_set1_pd( ln2_lo ), poly ), lo ) );
+    const __m256d inside = _mm256_cmp_pd( d2, re2v, _CMP_LT_OQ );
+    _mm256_storeu_pd( w, _mm256_and_pd( inside, _mm256_mul_pd( _mm256_set1_pd( -0.5 ), log_x ) ) );
+}
+
+#if KMPS_LOG_WEIGHT_AVX512
+// Eight lanes at r2[0 .. 7], by AVX-512: the same operations on wider registers (the table entries again by
+// 16-byte loads, their indices through memory; AVX-512's gathers are slow on this project's AMD machines).
+inline void logWeights8( const double* r2, double* w, const double re2, const double floor2 )
+{
+    using impl::LogTable;
+    const __m512i c0 = _mm512_set1_epi64( static_cast<long long>( LogTable::c0_bits ) );
+    const __m512i bias = _mm512_set1_epi64( 1024ll << 52 ), e_or = _mm512_set1_epi64( 0x4330000000000000ll );
+    const __m512i mantissa = _mm512_set1_epi64( 0x000fffffffffffffll );
+    const __m512i interval_mask = _mm512_set1_epi64( ( 1 << LogTable::interval_bits ) - 1 );
+    const __m512d re2v = _mm512_set1_pd( re2 ), inv_re2 = _mm512_set1_pd( 1.0 / re2 ), floor2v = _mm512_set1_pd( floor2 );
+    const double* const table = impl::log_table.entry;
+    const __m512d d2 = _mm512_loadu_pd( r2 );
+    const __m512d x = _mm512_mul_pd( _mm512_max_pd( d2, floor2v ), inv_re2 );
+    const __m512i u = _mm512_add_epi64( _mm512_sub_epi64( _mm512_castpd_si512( x ), c0 ), bias );
+    const __m512d e = _mm512_sub_pd( _mm512_castsi512_pd( _mm512_or_si512( _mm512_srli_epi64( u, 52 ), e_or ) ),
+                                     _mm512_set1_pd( 4503599627371520.0 ) );
+    const __m512d m = _mm512_castsi512_pd( _mm512_add_epi64( _mm512_and_si512( u, mantissa ), c0 ) );
+    alignas( 64 ) long long i[8];
+    _mm512_store_si512( i, _mm512_and_si512( _mm512_srli_epi64( u, 52 - LogTable::interval_bits ), interval_mask ) );
+    // Lanes 0, 2, 4, 6 in one register and 1, 3, 5, 7 in another, a pair (1 / c, log c) per 128-bit lane.
+    __m512d even = _mm512_castpd128_pd512( _mm_load_pd( table + 2 * i[0] ) );
+    __m512d odd = _mm512_castpd128_pd512( _mm_load_pd( table + 2 * i[1] ) );
+    even = _mm512_insertf64x2( even, _mm_load_pd( table + 2 * i[2] ), 1 );
+    odd = _mm512_insertf64x2( odd, _mm_load_pd( table + 2 * i[3] ), 1 );
+    even = _mm512_insertf64x2( even, _mm_load_pd( table + 2 * i[4] ), 2 );
+    odd = _mm512_insertf64x2( odd, _mm_load_pd( table + 2 * i[5] ), 2 );
+    even = _mm512_insertf64x2( even, _mm_load_pd( table + 2 * i[6] ), 3 );
+    odd = _mm512_insertf64x2( odd, _mm_load_pd( table + 2 * i[7] ), 3 );
+    const __m512d inv_c = _mm512_unpacklo_pd( even, odd ), log_c = _mm512_unpackhi_pd( even, odd );
+    const __m512d r = _mm512_fmadd_pd( m, inv_c, _mm512_set1_pd( -1.0 ) );
+    const __m512d rr = _mm512_mul_pd( r, r ), r4 = _mm512_mul_pd( rr, rr );
+    __m512d p = _mm512_fmadd_pd( rr, _mm512_fmadd_pd( r, _mm512_set1_pd( -1.0 / 6.0 ), _mm512_set1_pd( 1.0 / 5.0 ) ),
+                                 _mm512_fmadd_pd( r, _mm512_set1_pd( -1.0 / 4.0 ), _mm512_set1_pd( 1.0 / 3.0 ) ) );
+    p = _mm512_fmadd_pd( r4, _mm512_set1_pd( 1.0 / 7.0 ), p );
+    const __m512d poly = _mm512_mul_pd( rr, _mm512_fmadd_pd( r, p, _mm512_set1_pd( -0.5 ) ) );
+    const __m512d hi = _mm512_fmadd_pd( e, _mm512_set1_pd( ln2_hi ), log_c );
+    const __m512d t = _mm512_add_pd( hi, r );
+    const __m512d lo = _mm512_add_pd( _mm512_sub_pd( hi, t ), r );
+    const __m512d log_x = _mm512_add_pd( t, _mm512_add_pd( _mm512_fmadd_pd( e, _mm512_set1_pd( ln2_lo ), poly ), lo ) );
+    const __mmask8 inside = _mm512_cmp_pd_mask( d2, re2v, _CMP_LT_OQ );
+    _mm512_storeu_pd( w, _mm512_maskz_mul_pd( inside, _mm512_set1_pd( -0.5 ), log_x ) );
+}
+#endif
+} // namespace impl
+
+// w[q] = logWeightOfSquared(r2[q], re2, floor2) for q < 4 * vectors, by AVX2 and FMA four lanes at a time (eight
+// by AVX-512 where the CPU has it), each lane by the operations of logOfPositive (the table's two entries of a lane
+// read as one 16-byte load; GCC does not vectorize the table read, and the gathers are slower here): the same bits.
+inline void logWeightsOfSquared( const double* r2, double* w, const int vectors, const double re2, const double floor2 )
+{
+    int v = 0;
+#if KMPS_LOG_WEIGHT_AVX512
+    for ( ; v + 2 <= vectors; v += 2 )
+        impl::logWeights8( r2 + 4 * v, w + 4 * v, re2, floor2 );
+#endif
+    for ( ; v < vectors; ++v )
+        impl::logWeights4( r2 + 4 * v, w + 4 * v, re2, floor2 );
 }
 #else
 #define KMPS_LOG_WEIGHT_AVX2 0
+#define KMPS_LOG_WEIGHT_AVX512 0
 #endif
 
 // w for a squared distance, cut at re^2 before the square root is taken: the form every kernel uses, so that a
