@@ -65,8 +65,8 @@ TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
             }
 }
 
-// The paper's gradient at the weights numberDensity kept (the solver's path: in 2D on a CPU its own branch-free
-// loop, in 3D the general kernel's kept-weight loop) gives the bits of the general loop, which forms its weights
+// The paper's gradient at the weights numberDensity kept (the solver's path: on a CPU its own branch-free loop, 2D
+// and 3D; on a GPU the general kernel's kept-weight loop) gives the bits of the general loop, which forms its weights
 // itself: on jittered particles, some of them wall and dummy particles, a pressure field with negative values, and
 // a list with a skin (pairs at re and beyond).
 TYPED_TEST( Operators, PaperGradientAtKeptWeightsIsTheGeneralLoop )

@@ -106,19 +106,27 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
     const double coef = op.dim / op.n0;
     const int dim = op.dim;
     const double det_min = dim == 3 ? 0.008 : 0.04; // a geometric mean eigenvalue of M of 0.2
-    // The paper's gradient in 2D (Eq. 5 with the local minimum, at the kept weights) by its own kernel, one loop
+    // The paper's gradient (Eq. 5 with the local minimum, at the kept weights) by its own kernel on CPUs, one loop
     // without branches, which the compiler vectorizes: a pair that does not count (a dummy, or at re or beyond)
     // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0), so g is the
-    // sum of the general loop below. In 3D that loop is slower than the general one on this CPU (its gathers of
-    // x, y, z, phi, type and the weight cost more than the branches they replace), and GPUs run the general one.
+    // sum of the general loop below. In 3D it became the faster one with the lists from wide cells, whose pairs
+    // beyond re are spread through a row (the general loop's branches then mispredict): 3D dam break after the
+    // impact 5.7 -> 3.2 ms a step, its first steps 2.7 -> 3.1-3.5 (README, Performance). GPUs run the general one.
     if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
-        if ( !corrected && use_kept && local_minimum && dim == 2 )
+        if ( !corrected && use_kept && local_minimum )
         {
-            Kokkos::parallel_for(
-                "kmps::gradient::eq5_paper_2d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
-                KOKKOS_LAMBDA( const int i ) {
-                    paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
-                } );
+            if ( dim == 2 )
+                Kokkos::parallel_for(
+                    "kmps::gradient::eq5_paper_2d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                    KOKKOS_LAMBDA( const int i ) {
+                        paperGradientRow<2>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
+                    } );
+            else
+                Kokkos::parallel_for(
+                    "kmps::gradient::eq5_paper_3d", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                    KOKKOS_LAMBDA( const int i ) {
+                        paperGradientRow<3>( offsets, neighbors, x, type, phi, kept, coef, grad, i );
+                    } );
             return;
         }
     Kokkos::parallel_for(
