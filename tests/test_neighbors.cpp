@@ -73,6 +73,31 @@ void expectCellOrder( const HostParticles& h, const NeighborSearch<Exec, Memory>
         }
 }
 
+// The box of the random-particle tests: 0.5 m square in 2D, a 0.25 m cube in 3D.
+inline Box randomBox( const int dim )
+{
+    Box box;
+    for ( int d = 0; d < dim; ++d )
+        box.hi[d] = dim == 2 ? 0.5 : 0.25;
+    return box;
+}
+
+// n fluid particles uniform over the box widened by `margin` of its size on every side (those outside are clamped
+// into border cells and must still be found).
+inline HostParticles randomFluid( std::mt19937& rng, const int dim, const int n, const Box& box, const double margin )
+{
+    std::uniform_real_distribution<double> u( -margin, 1.0 + margin );
+    HostParticles h;
+    for ( int i = 0; i < n; ++i )
+    {
+        for ( int d = 0; d < 3; ++d )
+            h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
+        h.type.push_back( Fluid );
+        h.id.push_back( i );
+    }
+    return h;
+}
+
 // Every cell size (m = 1 .. 4 cells per radius), in 2D and 3D; then the same search and list again after the
 // particles have been crowded together, so that the rows outgrow the capacity the first build gave them.
 TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
@@ -85,19 +110,9 @@ TYPED_TEST( Neighbors, EqualBruteForceOnRandomParticles )
             for ( int m : { 1, 2, 3, 4 } )
             {
                 const int n = dim == 2 ? 3000 : 4000;
-                Box box;
-                for ( int d = 0; d < dim; ++d )
-                    box.hi[d] = dim == 2 ? 0.5 : 0.25;
+                const Box box = randomBox( dim );
                 // Some particles outside the grid: they are clamped into border cells and must still be found.
-                std::uniform_real_distribution<double> u( -0.05, 1.05 );
-                HostParticles h;
-                for ( int i = 0; i < n; ++i )
-                {
-                    for ( int d = 0; d < 3; ++d )
-                        h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
-                    h.type.push_back( Fluid );
-                    h.id.push_back( i );
-                }
+                HostParticles h = randomFluid( rng, dim, n, box, 0.05 );
                 auto s = toDevice<mem>( h );
                 NeighborSearch<exec, mem> search( box, dim, radius, radius / ( m + 0.5 ) );
                 ASSERT_EQ( search.cellsPerRadius(), m );
@@ -132,18 +147,8 @@ TYPED_TEST( Neighbors, ShorterCutoffKeepsTheFullRowsPairsWithinItInOrder )
         {
             const int n = dim == 2 ? 3000 : 4000;
             const double radius = 0.05, cutoff = 0.037;
-            Box box;
-            for ( int d = 0; d < dim; ++d )
-                box.hi[d] = dim == 2 ? 0.5 : 0.25;
-            std::uniform_real_distribution<double> u( -0.02, 1.02 );
-            HostParticles h;
-            for ( int i = 0; i < n; ++i )
-            {
-                for ( int d = 0; d < 3; ++d )
-                    h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
-                h.type.push_back( Fluid );
-                h.id.push_back( i );
-            }
+            const Box box = randomBox( dim );
+            const HostParticles h = randomFluid( rng, dim, n, box, 0.02 );
             auto s = toDevice<mem>( h );
             NeighborSearch<exec, mem> search( box, dim, radius, radius / ( m + 0.5 ) );
             ASSERT_EQ( search.cellsPerRadius(), m );
@@ -337,18 +342,9 @@ TYPED_TEST( Neighbors, VerletListHoldsEveryPairWhileMovesAreBelowHalfTheSkin )
         const int n = dim == 2 ? 3000 : 4000;
         const double R = 0.04, skin = 0.01;
         const int rows = n / 2;
-        Box box;
-        for ( int d = 0; d < dim; ++d )
-            box.hi[d] = dim == 2 ? 0.5 : 0.25;
+        const Box box = randomBox( dim );
+        HostParticles h = randomFluid( rng, dim, n, box, 0.0 );
         std::uniform_real_distribution<double> u( 0.0, 1.0 );
-        HostParticles h;
-        for ( int i = 0; i < n; ++i )
-        {
-            for ( int d = 0; d < 3; ++d )
-                h.x.push_back( d < dim ? u( rng ) * box.hi[d] : 0.0 );
-            h.type.push_back( Fluid );
-            h.id.push_back( i );
-        }
         auto s = toDevice<mem>( h );
         Kokkos::View<double* [3], mem> x_ref( "x_ref", n );
         Kokkos::deep_copy( x_ref, s.x );
