@@ -1,6 +1,7 @@
 // Whole runs through the solver: still water (hydrostatics), the 2D dam break, reproducibility, and a frame
 // written to HDF5 and read back.
 #include <kmps/io/Case.hpp>
+#include <kmps/io/Checkpoint.hpp>
 #include <kmps/Geometry.hpp>
 #include <kmps/io/Output.hpp>
 #include <kmps/Solver.hpp>
@@ -253,6 +254,36 @@ TYPED_TEST( Runs, StateRestoredContinuesToTheBit )
     SolverState other = s;
     other.type.pop_back();
     EXPECT_THROW( resumed->restore( other ), std::runtime_error ) << "a state of another case is refused";
+}
+
+// The skin the velocity list was built with goes with a state and a checkpoint file: once the flow is fast the 2D
+// dam break builds it without the skin (skinThatPays), and a restored solver keeps that list (rebuilt at its
+// reference positions with its cutoff) instead of taking the case's skin, under which the list would be reused
+// where the run rebuilt it.
+TYPED_TEST( Runs, VelocityListSkinGoesWithTheState )
+{
+    const Case c = caseFile( "dam_break_2d.toml" );
+    const HostParticles initial = generateParticles( c );
+    auto solver = createSolver( test::backendName<TypeParam>(), c, initial );
+    EXPECT_EQ( solver->state().velocity_skin, c.neighbor_skin * c.l0 ) << "at rest: the skin pays";
+    for ( int k = 0; k < 200; ++k )
+        solver->step();
+    const SolverState s = solver->state();
+    EXPECT_EQ( s.velocity_skin, 0.0 ) << "at t = 0.2 s the fastest particle moves 0.2 l0 a step";
+    auto resumed = createSolver( test::backendName<TypeParam>(), c, initial );
+    resumed->restore( s );
+    EXPECT_EQ( resumed->state().velocity_skin, 0.0 );
+
+    const std::string path = ( std::filesystem::temp_directory_path() / "kmps_test_velocity_skin.h5" ).string();
+    Checkpoint written;
+    written.state = s;
+    written.backend = test::backendName<TypeParam>();
+    writeCheckpoint( path, written );
+    EXPECT_EQ( readCheckpoint( path ).state.velocity_skin, 0.0 );
+    written.state.velocity_skin = -1.0; // as a checkpoint of an earlier landing: no attribute, the case's skin
+    writeCheckpoint( path, written );
+    EXPECT_LT( readCheckpoint( path ).state.velocity_skin, 0.0 );
+    std::filesystem::remove( path );
 }
 
 // Each kind of failure stops the step it happens in, with the particle ids in the message.

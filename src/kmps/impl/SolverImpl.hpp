@@ -59,10 +59,16 @@ HostParticles orderedForSolver( const HostParticles& in, const Search& search )
     return out;
 }
 
-// The radius the velocity list is built for: the larger radius (the collisions may use the list too) and the skin.
+// The velocity list's radius: the larger of the two (the collisions may use the list too); the search's cells are
+// made for it plus the case's skin.
+inline double velocityListRadius( const Case& c )
+{
+    return std::max( c.velocity_radius, c.pressure_radius ) * c.l0;
+}
+
 inline double velocitySearchRadius( const Case& c )
 {
-    return ( std::max( c.velocity_radius, c.pressure_radius ) + c.neighbor_skin ) * c.l0;
+    return velocityListRadius( c ) + c.neighbor_skin * c.l0;
 }
 
 template <class ExecutionSpace>
@@ -610,14 +616,13 @@ class Solver : public SolverBase
     // The velocity list's skin, chosen at each build (skinThatPays): the fastest particle moves u_max dt a step.
     double chooseVelocitySkin( const double dt ) const
     {
-        return skinThatPays( _case.neighbor_skin * _case.l0, std::max( _case.velocity_radius, _case.pressure_radius ) * _case.l0,
-                             _case.dim, _u_max * dt );
+        return skinThatPays( _case.neighbor_skin * _case.l0, velocityListRadius( _case ), _case.dim, _u_max * dt );
     }
 
     // The velocity list's radius: re plus its skin.
     double velocityCutoff() const
     {
-        return std::max( _case.velocity_radius, _case.pressure_radius ) * _case.l0 + _velocity_skin;
+        return velocityListRadius( _case ) + _velocity_skin;
     }
 
     void rebuildVelocityList( const ExecutionSpace& space, const double dt )
