@@ -234,7 +234,8 @@ def cmd_hydrostatic(args):
 def still_water_series(run, depth, l0, vertical):
     """Per frame (issue 8's definitions, fluid only): time, RMS speed [m/s], bottom pressure error (the fluid
     within 1.5 l0 of the floor against rho g (H - their mean height)), depth profile RMS (y < H - 2.5 l0, over
-    rho g H) and the free surface's range (highest particle per column of width l0) in l0."""
+    rho g H), the free surface's range (highest particle per column of width l0) in l0, and the RMS speed [m/s]
+    of the top three rows (y > H - 3 l0) and of the fluid below them (where the motion is)."""
     import h5py
 
     rho_g = 1000.0 * 9.81
@@ -255,9 +256,12 @@ def still_water_series(run, depth, l0, vertical):
         for k, yy in zip(keys, y):
             columns[k] = max(columns.get(k, -1e30), yy)
         tops = np.array(list(columns.values()))
-        rows.append((h.attrs["time"], math.sqrt(np.mean(np.sum(u ** 2, axis=1))), (np.mean(p[near]) - ref) / ref,
+        speed2 = np.sum(u ** 2, axis=1)
+        top = y > depth - 3.0 * l0
+        rows.append((h.attrs["time"], math.sqrt(np.mean(speed2)), (np.mean(p[near]) - ref) / ref,
                      math.sqrt(np.mean((p[interior] - rho_g * (depth - y[interior])) ** 2)) / (rho_g * depth),
-                     (tops.max() - tops.min()) / l0))
+                     (tops.max() - tops.min()) / l0, math.sqrt(np.mean(speed2[top])) if top.any() else 0.0,
+                     math.sqrt(np.mean(speed2[~top])) if (~top).any() else 0.0))
     return np.array(rows[1:])  # frame 0 is the initial state (p = 0)
 
 
@@ -285,7 +289,8 @@ def cmd_stillwater(args):
         print(f"still water 2D {name:10s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
               f" 1.5-2 s {1000 * last:.1f}, growth {last / first:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
               f" sd {100 * late[:, 2].std():.2f} %; depth profile {100 * late[:, 3].mean():.2f} % RMS;"
-              f" surface range {late[:, 4].mean():.2f} l0 (means over t >= 0.5 s)")
+              f" surface range {late[:, 4].mean():.2f} l0 (means over t >= 0.5 s); at 2 s the top three rows"
+              f" {1000 * r[-1, 5]:.1f} mm/s, the fluid below them {1000 * r[-1, 6]:.1f}")
     ok = True
     gain = series["paper"][-1, 1] / series["stabilised"][-1, 1]
     print(f"still water 2D: the paper's RMS speed at 2 s over the stabilised one: {gain:.2f}")
