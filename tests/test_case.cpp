@@ -260,12 +260,16 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     const auto mixed = kmps::readCase(
         path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
                 "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false",
-                "method.wall_clearance=0.25" } );
+                "method.wall_clearance=0.25", "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
     EXPECT_EQ( mixed.shifting_radius, 2.1 );
     EXPECT_FALSE( mixed.shifting_surface_tangential );
     EXPECT_TRUE( kmps::readCase( path, { "method.shifting_surface=tangential" } ).shifting_surface_tangential );
     EXPECT_TRUE( mixed.repulsion_from_all );
+    EXPECT_TRUE( mixed.laplacian_hydrostatic );
+    EXPECT_TRUE( mixed.repulsion_hydrostatic );
+    EXPECT_FALSE( stabilised.laplacian_hydrostatic );
+    EXPECT_FALSE( stabilised.repulsion_hydrostatic );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
     EXPECT_EQ( mixed.wall_clearance, 0.25 );
@@ -285,6 +289,9 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.shifting_surface=normal", "unknown choice 'normal'" },
                                         std::pair{ "method.repulsion=strong", "unknown repulsion 'strong'" },
                                         std::pair{ "method.repulsion=all", "needs method.gradient = \"corrected\"" },
+                                        std::pair{ "method.repulsion_reference=hydrostatic", "needs method.gradient = \"corrected\"" },
+                                        std::pair{ "method.repulsion_reference=lowest", "unknown reference 'lowest'" },
+                                        std::pair{ "method.laplacian=corrected", "unknown Laplacian 'corrected'" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
                                         std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {

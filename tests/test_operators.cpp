@@ -206,6 +206,64 @@ TYPED_TEST( Operators, RepulsionFromAllNeighborsBesideAWall )
     }
 }
 
+// A tank at rest, p = rho g (depth - y) at every pressure carrier. The corrected gradient's consistent part is exact
+// for this linear field, but the repulsion of Eq. 5's local minimum is not zero: p_hat_i is the pressure of the
+// highest neighbor, and where the free surface cuts the neighborhood (the top rows) its sum does not cancel. With
+// the hydrostatic reference (p_hat_i the minimum of p_j - rho g.(r_j - r_i), Case.hpp) every fluid particle, top
+// rows and corners included, has grad p = rho g exactly.
+TYPED_TEST( Operators, HydrostaticReferenceLeavesNoRepulsionAtRest )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( int dim : { 2, 3 } )
+    {
+        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
+                                        dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
+        auto h = generateParticles( c );
+        const int up = dim - 1;
+        const double g = 9.81, rho = 1000.0, depth = 0.1;
+        h.p.assign( h.size(), 0.0 );
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] != Dummy )
+                h.p[i] = rho * g * ( depth - h.x[3 * i + up] );
+        auto s = toDevice<mem>( h );
+        const double re = 2.5;
+        NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, s.n, list );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
+        Kokkos::View<int*, mem> row_of( "row_of", s.n );
+        const auto type = s.type;
+        Kokkos::parallel_for(
+            Kokkos::RangePolicy<exec>( 0, s.n ), KOKKOS_LAMBDA( const int i ) { row_of( i ) = type( i ) == Dummy ? -1 : i; } );
+        Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 };
+        rho_g[up] = -rho * g;
+        for ( const bool all : { false, true } )
+        {
+            Kokkos::View<double* [3], mem> minimum( "minimum", s.n ), hydrostatic( "hydrostatic", s.n );
+            gradient( exec(), op, s.x, s.type, list, s.p, true, minimum, s.n, true, row_of, {}, all );
+            gradient( exec(), op, s.x, s.type, list, s.p, true, hydrostatic, s.n, true, row_of, {}, all, rho_g );
+            const auto gm = test::toHostView( minimum );
+            const auto gh = test::toHostView( hydrostatic );
+            double worst_minimum = 0.0, worst_hydrostatic = 0.0;
+            int fluid = 0;
+            for ( int i = 0; i < h.size(); ++i )
+                if ( h.type[i] == Fluid )
+                {
+                    ++fluid;
+                    for ( int a = 0; a < 3; ++a )
+                    {
+                        worst_minimum = std::max( worst_minimum, std::abs( gm( i, a ) - rho_g[a] ) );
+                        worst_hydrostatic = std::max( worst_hydrostatic, std::abs( gh( i, a ) - rho_g[a] ) );
+                    }
+                }
+            ASSERT_GE( fluid, 100 );
+            EXPECT_LT( worst_hydrostatic, 1e-9 * rho * g ) << dim << "D, repulsion from all: " << all;
+            EXPECT_GT( worst_minimum, 0.01 * rho * g ) << dim << "D, repulsion from all: " << all;
+        }
+    }
+}
+
 // The collision model against a wall of particles on a square lattice (3D): a fluid particle coming down onto the
 // middle of a square of four wall particles is l0/sqrt(2) ~ 0.71 l0 from each of them when it reaches the wall's
 // plane. At the collision distance of 0.5 l0 no wall particle ever acts on it (the 3D dam break's leak); with a

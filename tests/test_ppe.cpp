@@ -242,6 +242,97 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
     }
 }
 
+// A tank at rest under gravity on its lattice (pressure radius 2.5 l0, beta_s = 0.9): with Eq. 6's first-order
+// term for rho g in the source (method.laplacian = "hydrostatic"), the hydrostatic field p = rho g (y_top - y),
+// zero at the top row, satisfies every row of the PPE to roundoff; with Eq. 6 as it is, the rows whose
+// neighborhood is cut do not: the second row below the free surface (its neighbors two rows up are missing) and
+// the rows beside the dummies (whom Eq. 6 leaves out). The source is zero here (n* = n^k = n^{k-1}, gamma = 0),
+// so that only the Laplacian is tested. Rows beside a free-surface particle above the top row (a wall particle
+// above the water: p = 0 where the linear field is negative) are left out.
+TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( int dim : { 2, 3 } )
+    {
+        Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
+                                  dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
+        const int up = dim - 1;
+        c.gravity = Vec3{ 0.0, 0.0, 0.0 };
+        c.gravity[up] = -9.81;
+        const auto h = generateParticles( c );
+        auto s = toDevice<mem>( h );
+        const double re = 2.5;
+        NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
+        NeighborList<mem> list;
+        search.build( exec(), s.x, s.n, list );
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
+        Kokkos::View<double*, mem> n_star( "n_star", s.n );
+        numberDensity( exec(), op, s.x, list, n_star, s.n );
+        const auto offsets = test::toHostView( list.offsets );
+        const auto neighbors = test::toHostView( list.neighbors );
+        double y_top = -1e9;
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] == Fluid )
+                y_top = std::max( y_top, h.x[3 * i + up] );
+        const double mid = 0.5 * c.tank_size[0];
+        int second = -1; // the second row's particle nearest the middle
+        auto off = [&]( const int i ) {
+            return std::abs( h.x[3 * i] - mid ) + ( dim == 3 ? std::abs( h.x[3 * i + 1] - mid ) : 0.0 );
+        };
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] == Fluid && std::abs( h.x[3 * i + up] - ( y_top - c.l0 ) ) < 1e-9 &&
+                 ( second < 0 || off( i ) < off( second ) ) )
+                second = i;
+        ASSERT_GE( second, 0 );
+        for ( const bool hydrostatic : { false, true } )
+        {
+            PressureParameters par{ SourceKind::Improved, 0.5, 0.0, 0.9, c.density, 0.0 };
+            if ( hydrostatic )
+                for ( int a = 0; a < dim; ++a )
+                    par.hydrostatic_gradient[a] = c.density * c.gravity[a];
+            PressureAssembly<exec, mem> ppe;
+            const auto& system = ppe.assemble( exec(), op, par, 1.0e-3, s.x, s.type, list, n_star, n_star, n_star, s.n );
+            const auto row_of = test::toHostView( system.row_of );
+            const auto particle_of = test::toHostView( system.particle_of );
+            const auto row_map = test::toHostView( system.A.graph.row_map );
+            const auto entries = test::toHostView( system.A.graph.entries );
+            const auto values = test::toHostView( system.A.values );
+            const auto b = test::toHostView( system.b );
+            auto p = [&]( const int i ) { return c.density * 9.81 * ( y_top - h.x[3 * i + up] ); };
+            double worst = 0.0, second_row = -1.0;
+            int checked = 0;
+            for ( int r = 0; r < system.unknowns; ++r )
+            {
+                const int i = particle_of( r );
+                bool consistent = true;
+                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                {
+                    const int j = neighbors( k );
+                    consistent = consistent && !( h.type[j] != Dummy && row_of( j ) < 0 && h.x[3 * j + up] > y_top + 1e-9 );
+                }
+                if ( !consistent )
+                    continue;
+                double residual = -b( r );
+                for ( int k = row_map( r ); k < row_map( r + 1 ); ++k )
+                    residual += values( k ) * p( particle_of( entries( k ) ) );
+                // Against one term of the row: the diagonal times rho g l0.
+                const double relative = std::abs( residual ) / ( values( row_map( r ) ) * c.density * 9.81 * c.l0 );
+                worst = std::max( worst, relative );
+                if ( i == second )
+                    second_row = relative;
+                ++checked;
+            }
+            EXPECT_GT( checked, system.unknowns / 2 ) << dim;
+            ASSERT_GE( second_row, 0.0 ) << dim << "D: the second row's middle particle is checked";
+            if ( hydrostatic )
+                EXPECT_LT( worst, 1e-12 ) << dim << "D";
+            else
+                EXPECT_GT( second_row, 1e-2 ) << dim << "D: Eq. 6 of a linear field where the surface cuts the row";
+        }
+    }
+}
+
 // A still-water tank with jittered fluid: surface particles, walls and dummies all occur.
 TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
 {

@@ -89,6 +89,9 @@ KOKKOS_INLINE_FUNCTION void paperGradientRow( const Offsets& offsets, const Neig
 // dummies and the wall particles without a pressure unknown too. Over the carriers alone it does not vanish on a
 // lattice beside a wall (the dummies behind the wall row are missing from the sum), and it pulls the fluid next
 // to the wall into it; the particles are there, so they count in the sum, with the weight they have in n.
+// `rho_g` (corrected only, not in the paper; zero: the plain minimum): phi_hat_i is the smallest of phi_i and
+// phi_j - rho_g.(r_j - r_i) over the same neighbors, so that a hydrostatic field (phi = p, grad p = rho g) has no
+// repulsion: at rest the corrected gradient is then grad p exactly, cut neighborhood or not.
 // `kept`: the weights numberDensity kept for this list at these positions (none: computed here).
 template <class ExecutionSpace, class MemorySpace>
 void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
@@ -96,7 +99,8 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                const Kokkos::View<double*, MemorySpace>& phi, const bool local_minimum,
                const Kokkos::View<double* [3], MemorySpace>& grad, const int n, const bool corrected = false,
                const Kokkos::View<int*, MemorySpace>& row_of = {},
-               const Kokkos::View<double*, MemorySpace>& kept = {}, const bool repulsion_from_all = false )
+               const Kokkos::View<double*, MemorySpace>& kept = {}, const bool repulsion_from_all = false,
+               const Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 } )
 {
     const bool use_kept = kept.extent( 0 ) > 0;
     const auto offsets = list.offsets;
@@ -135,22 +139,28 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                 return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
             };
             double phi_hat = phi( i );
+            // phi_j as the minimum sees it: less the hydrostatic part of the difference where rho_g is given (its
+            // zero changes no bit of phi_j).
+            const auto seen = [&]( const int j ) {
+                return phi( j ) - ( rho_g[0] * ( x( j, 0 ) - x( i, 0 ) ) + rho_g[1] * ( x( j, 1 ) - x( i, 1 ) ) +
+                                    rho_g[2] * ( x( j, 2 ) - x( i, 2 ) ) );
+            };
             // Over the neighbors within re: a kept weight is -1 exactly where r2 < re^2 fails (numberDensity
             // formed both from the same differences), so with kept weights no distance is formed again.
             if ( local_minimum && use_kept )
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
-                    if ( kept( k ) >= 0.0 && carries( j ) && phi( j ) < phi_hat )
-                        phi_hat = phi( j );
+                    if ( kept( k ) >= 0.0 && carries( j ) && seen( j ) < phi_hat )
+                        phi_hat = seen( j );
                 }
             else if ( local_minimum )
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
                     const double dx = x( j, 0 ) - x( i, 0 ), dy = x( j, 1 ) - x( i, 1 ), dz = x( j, 2 ) - x( i, 2 );
-                    if ( carries( j ) && dx * dx + dy * dy + dz * dz < re * re && phi( j ) < phi_hat )
-                        phi_hat = phi( j );
+                    if ( carries( j ) && dx * dx + dy * dy + dz * dz < re * re && seen( j ) < phi_hat )
+                        phi_hat = seen( j );
                 }
             double g[3] = { 0.0, 0.0, 0.0 }, q[3] = { 0.0, 0.0, 0.0 }; // q: sum of (phi_i - phi_hat) terms
             const double phi_i = phi( i );

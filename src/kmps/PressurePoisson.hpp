@@ -5,8 +5,9 @@
 // where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
 // particles have p = 0 and no row. The matrix is symmetric positive definite. Two options beside the paper
-// (PressureParameters): wall particles beside the free surface have p = 0 too, and rows with a free-surface
-// neighbor can leave out the density term of Eq. 7.
+// (PressureParameters): wall particles beside the free surface have p = 0 too, rows with a free-surface
+// neighbor can leave out the density term of Eq. 7, and Eq. 6's first-order term for the hydrostatic gradient can
+// go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero).
 #include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -78,6 +79,9 @@ struct PressureParameters
     // the free surface (0: none is); whether Eq. 7's gamma term acts in rows that have a free-surface neighbor.
     double wall_surface_distance = 0.0;
     bool surface_density_term = true;
+    // method.laplacian = "hydrostatic" (Case.hpp): rho g [Pa/m], whose first-order term a cut neighborhood leaves
+    // in Eq. 6 goes into the source; zero: Eq. 6 as it is.
+    double hydrostatic_gradient[3] = { 0.0, 0.0, 0.0 };
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -180,6 +184,9 @@ class PressureAssembly
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
         const bool stored = weights.extent( 0 ) > 0;
+        const double rho_g[3] = { par.hydrostatic_gradient[0], par.hydrostatic_gradient[1],
+                                  par.hydrostatic_gradient[2] };
+        const bool hydrostatic = rho_g[0] != 0.0 || rho_g[1] != 0.0 || rho_g[2] != 0.0;
         Kokkos::parallel_for(
             "kmps::ppe::assemble", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
             KOKKOS_LAMBDA( const int r ) {
@@ -188,8 +195,12 @@ class PressureAssembly
                 int e = diag_slot + 1;
                 double diag = 0.0;
                 bool surface_neighbor = false; // a fluid or wall neighbor within re with p = 0
+                double spread = 0.0;           // (sum_j w_ij r_ij).rho g over the carriers (hydrostatic only)
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
+                    if ( hydrostatic && type( j ) != Dummy )
+                        for ( int a = 0; a < 3; ++a )
+                            spread += w_ij * ( x( j, a ) - x( i, a ) ) * rho_g[a];
                     if ( !surface_density_term )
                         surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
                     pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
@@ -216,6 +227,9 @@ class PressureAssembly
                                  ? standardSource( n_star( i ), n0, dt )
                                  : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta,
                                                    surface_density_term || !surface_neighbor ? gamma : 0.0, dt );
+                // The row is -(1/rho) Eq. 6 = S; with its first-order term (2d/(lambda n0)) (sum_j w_ij r_ij).rho g
+                // taken out, -(coef) sum_j w_ij (p_j - p_i) + coef spread = S: a hydrostatic p solves it exactly.
+                rhs -= coef * spread;
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;

@@ -116,17 +116,18 @@ void collide( const ExecutionSpace& space, const double distance, const double w
 
 // u = u* - (dt/rho0) <grad p>,  x = x* - (dt^2/rho0) <grad p>, for fluid particles (Eq. 5 at the predicted
 // positions, with the local minimum pressure; `corrected`: see gradient(); row_of: the PPE's unknowns; `kept`: the
-// weights n* kept at these positions, or none).
+// weights n* kept at these positions, or none; `rho_g`: the corrected gradient's hydrostatic reference, gradient()).
 template <class ExecutionSpace, class MemorySpace>
 void correct( const ExecutionSpace& space, const Operator& op, const double density, const double dt,
               Particles<MemorySpace>& s, const NeighborList<MemorySpace>& list,
               const Kokkos::View<double* [3], MemorySpace>& grad_p, const int rows, const bool corrected,
               const Kokkos::View<int*, MemorySpace>& row_of, const Kokkos::View<double*, MemorySpace>& kept = {},
-              const bool repulsion_from_all = false )
+              const bool repulsion_from_all = false, const Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 } )
 {
     {
         ScopedRegion region( "kmps::gradient" );
-        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of, kept, repulsion_from_all );
+        gradient( space, op, s.x, s.type, list, s.p, true, grad_p, rows, corrected, row_of, kept, repulsion_from_all,
+                  rho_g );
     }
     ScopedRegion region( "kmps::update::correct" );
     const auto x = s.x;

@@ -186,8 +186,11 @@ class Solver : public SolverBase
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
         //    warm-started from the last pressure.
-        const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility,
-                                      c.wall_surface_distance * c.l0, c.surface_density_term };
+        PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility,
+                                c.wall_surface_distance * c.l0, c.surface_density_term };
+        if ( c.laplacian_hydrostatic )
+            for ( int a = 0; a < c.dim; ++a )
+                par.hydrostatic_gradient[a] = c.density * c.gravity[a];
         const auto p = _s.p;
         const auto x_unknown = _p_unknowns;
         timed( space, StageTimes::Assembly, [&] {
@@ -239,8 +242,12 @@ class Solver : public SolverBase
                     p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
                 } );
             // Eq. 5 at x*, where n* kept the weights of the same list.
+            Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 };
+            if ( c.repulsion_hydrostatic )
+                for ( int a = 0; a < c.dim; ++a )
+                    rho_g[a] = c.density * c.gravity[a];
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
-                     c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all );
+                     c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all, rho_g );
             holdInsideTank( space, tankWalls( c ), _s, fluid );
         } );
 

@@ -602,6 +602,16 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         c.repulsion_from_all = repulsion == "all";
     else
         in.error( "method.repulsion", "unknown repulsion '" + repulsion + "' (use carriers or all)" );
+    const std::string reference = in.string( "method.repulsion_reference", std::string( "minimum" ) );
+    if ( reference == "minimum" || reference == "hydrostatic" )
+        c.repulsion_hydrostatic = reference == "hydrostatic";
+    else
+        in.error( "method.repulsion_reference", "unknown reference '" + reference + "' (use minimum or hydrostatic)" );
+    const std::string laplacian = in.string( "method.laplacian", std::string( "standard" ) );
+    if ( laplacian == "standard" || laplacian == "hydrostatic" )
+        c.laplacian_hydrostatic = laplacian == "hydrostatic";
+    else
+        in.error( "method.laplacian", "unknown Laplacian '" + laplacian + "' (use standard or hydrostatic)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
     c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
     c.collision = in.boolean( "method.collision", c.collision );
@@ -777,6 +787,9 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     if ( c.repulsion_from_all && c.gradient != GradientKind::Corrected )
         in.error( "method.repulsion", "\"all\" is a choice of the corrected gradient: it needs method.gradient = "
                                       "\"corrected\" (Eq. 5 as the paper writes it sums over the pressure carriers)" );
+    if ( c.repulsion_hydrostatic && c.gradient != GradientKind::Corrected )
+        in.error( "method.repulsion_reference", "\"hydrostatic\" is a choice of the corrected gradient: it needs "
+                                                "method.gradient = \"corrected\"" );
     within( "method.collision_distance", c.collision_distance, 0.0, 1.0 );
     within( "method.wall_collision_distance", c.wall_collision_distance, 0.0, 1.0 );
     within( "method.restitution", c.restitution, 0.0, 1.0 );
@@ -1154,6 +1167,8 @@ std::string resolvedCaseToml( const Case& c )
                                      { "wall_surface_distance", c.wall_surface_distance },
                                      { "surface_density_term", c.surface_density_term },
                                      { "repulsion", c.repulsion_from_all ? "all" : "carriers" },
+                                     { "repulsion_reference", c.repulsion_hydrostatic ? "hydrostatic" : "minimum" },
+                                     { "laplacian", c.laplacian_hydrostatic ? "hydrostatic" : "standard" },
                                      { "clamp_negative_pressure", c.clamp_negative_pressure },
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
                                      { "collision", c.collision },

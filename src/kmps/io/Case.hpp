@@ -93,6 +93,15 @@ struct Case
     // The corrected gradient's repulsion over every neighbor within re (dummies and wall particles without a
     // pressure unknown too), not over the pressure carriers alone (Operators.hpp).
     bool repulsion_from_all = false;
+    // Not in the paper (false keeps it; README, Still water): the hydrostatic gradient rho g in the two places where
+    // a cut neighborhood makes a fluid at rest under gravity no solution of the step. method.laplacian =
+    // "hydrostatic": Eq. 6 less its first-order term, (2d/(lambda n0)) (sum_j w_ij r_ij).grad p, with grad p taken
+    // as rho g and moved into the source, so that the PPE's Laplacian of a hydrostatic field is zero in every row
+    // (at the free surface and beside the dummies, whom the Laplacian leaves out, as well as in the bulk).
+    // method.repulsion_reference = "hydrostatic" (corrected gradient): the repulsion's p_hat the local minimum of
+    // p_j - rho g.(r_j - r_i), which a hydrostatic field does not have: the repulsion vanishes at rest.
+    bool laplacian_hydrostatic = false;
+    bool repulsion_hydrostatic = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;

@@ -507,6 +507,10 @@ class DistributedSolver : public SolverBase
             refuse( "method.wall_surface_distance" );
         if ( !c.surface_density_term )
             refuse( "method.surface_density_term = false" );
+        if ( c.laplacian_hydrostatic )
+            refuse( "method.laplacian = \"hydrostatic\"" );
+        if ( c.repulsion_hydrostatic )
+            refuse( "method.repulsion_reference = \"hydrostatic\"" );
         if ( c.pressure_solver == PressureSolver::SsorPcg )
             refuse( "solver.method = \"ssor-pcg\"" );
         if ( c.pressure_solver == PressureSolver::AmgPcg && !hypreMissing().empty() )
