@@ -260,7 +260,8 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     const auto mixed = kmps::readCase(
         path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
                 "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false",
-                "method.wall_clearance=0.25", "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic" } );
+                "method.wall_clearance=0.25", "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
+                "method.surface_pressure=hydrostatic" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
     EXPECT_EQ( mixed.shifting_radius, 2.1 );
     EXPECT_FALSE( mixed.shifting_surface_tangential );
@@ -270,6 +271,8 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_TRUE( mixed.repulsion_hydrostatic );
     EXPECT_FALSE( stabilised.laplacian_hydrostatic );
     EXPECT_FALSE( stabilised.repulsion_hydrostatic );
+    EXPECT_TRUE( mixed.surface_pressure_hydrostatic );
+    EXPECT_FALSE( stabilised.surface_pressure_hydrostatic );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
     EXPECT_EQ( mixed.wall_clearance, 0.25 );
@@ -292,6 +295,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.repulsion_reference=hydrostatic", "needs method.gradient = \"corrected\"" },
                                         std::pair{ "method.repulsion_reference=lowest", "unknown reference 'lowest'" },
                                         std::pair{ "method.laplacian=corrected", "unknown Laplacian 'corrected'" },
+                                        std::pair{ "method.surface_pressure=ambient", "unknown choice 'ambient'" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
                                         std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {

@@ -248,15 +248,18 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
 // neighborhood is cut do not: the second row below the free surface (its neighbors two rows up are missing) and
 // the rows beside the dummies (whom Eq. 6 leaves out). The source is zero here (n* = n^k = n^{k-1}, gamma = 0),
 // so that only the Laplacian is tested. Rows beside a free-surface particle above the top row (a wall particle
-// above the water: p = 0 where the linear field is negative) are left out.
+// above the water: p = 0 where the linear field is negative) are left out. With the surface pressure
+// (method.surface_pressure = "hydrostatic") the top row's particles carry rho g l0/2 (the half spacing of water
+// above their centres; those at the side walls, whose normal leans, less) and the field p = rho g (y_top + l0/2 -
+// y) solves the rows that see no corner particle.
 TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
 {
     using exec = TypeParam;
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
-                                  dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
+        Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.12, 0.12, 0.12 },
+                                  dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.12, 0.12, 0.1 }, 0.05 );
         const int up = dim - 1;
         c.gravity = Vec3{ 0.0, 0.0, 0.0 };
         c.gravity[up] = -9.81;
@@ -285,12 +288,21 @@ TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
                  ( second < 0 || off( i ) < off( second ) ) )
                 second = i;
         ASSERT_GE( second, 0 );
-        for ( const bool hydrostatic : { false, true } )
+        int top_middle = -1; // the top row's particle nearest the middle
+        for ( int i = 0; i < h.size(); ++i )
+            if ( h.type[i] == Fluid && std::abs( h.x[3 * i + up] - y_top ) < 1e-9 &&
+                 ( top_middle < 0 || off( i ) < off( top_middle ) ) )
+                top_middle = i;
+        for ( const int variant : { 0, 1, 2 } ) // Eq. 6; hydrostatic; hydrostatic with the surface pressure
         {
+            const bool hydrostatic = variant > 0, surface = variant == 2;
             PressureParameters par{ SourceKind::Improved, 0.5, 0.0, 0.9, c.density, 0.0 };
             if ( hydrostatic )
                 for ( int a = 0; a < dim; ++a )
                     par.hydrostatic_gradient[a] = c.density * c.gravity[a];
+            if ( surface )
+                for ( int a = 0; a < dim; ++a )
+                    par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
             PressureAssembly<exec, mem> ppe;
             const auto& system = ppe.assemble( exec(), op, par, 1.0e-3, s.x, s.type, list, n_star, n_star, n_star, s.n );
             const auto row_of = test::toHostView( system.row_of );
@@ -299,7 +311,29 @@ TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
             const auto entries = test::toHostView( system.A.graph.entries );
             const auto values = test::toHostView( system.A.values );
             const auto b = test::toHostView( system.b );
-            auto p = [&]( const int i ) { return c.density * 9.81 * ( y_top - h.x[3 * i + up] ); };
+            const double level = y_top + ( surface ? 0.5 * c.l0 : 0.0 ), rho_g_l0 = c.density * 9.81 * c.l0;
+            auto p = [&]( const int i ) { return c.density * 9.81 * ( level - h.x[3 * i + up] ); };
+            ASSERT_EQ( system.surface_p.extent( 0 ) > 0, surface );
+            std::vector<double> surface_p( h.size(), 0.0 );
+            if ( surface )
+            {
+                const auto sp = test::toHostView( system.surface_p );
+                for ( int i = 0; i < h.size(); ++i )
+                    surface_p[i] = sp( i );
+                int top_row = 0;
+                for ( int i = 0; i < h.size(); ++i )
+                    if ( h.type[i] == Fluid && row_of( i ) < 0 )
+                    {
+                        ++top_row;
+                        EXPECT_NEAR( h.x[3 * i + up], y_top, 1e-12 ) << dim << "D: only the top row is on the surface";
+                        EXPECT_GT( surface_p[i], 0.0 );
+                        EXPECT_LT( surface_p[i], 0.5 * rho_g_l0 * ( 1.0 + 1e-12 ) );
+                    }
+                    else
+                        EXPECT_EQ( surface_p[i], 0.0 );
+                EXPECT_GT( top_row, 0 );
+                EXPECT_NEAR( surface_p[top_middle], 0.5 * rho_g_l0, 1e-12 * rho_g_l0 ) << dim << "D";
+            }
             double worst = 0.0, second_row = -1.0;
             int checked = 0;
             for ( int r = 0; r < system.unknowns; ++r )
@@ -309,10 +343,15 @@ TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
                 for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
                 {
                     const int j = neighbors( k );
-                    consistent = consistent && !( h.type[j] != Dummy && row_of( j ) < 0 && h.x[3 * j + up] > y_top + 1e-9 );
+                    // A known neighbor whose value is not the linear field's: above the water, or a leaning corner.
+                    const bool known = h.type[j] != Dummy && row_of( j ) < 0;
+                    consistent = consistent && !( known && ( h.x[3 * j + up] > y_top + 1e-9 ||
+                                                             std::abs( surface_p[j] - ( surface ? p( j ) : 0.0 ) ) >
+                                                                 1e-9 * rho_g_l0 ) );
                 }
                 if ( !consistent )
                     continue;
+                // A row holds the unknowns; the known neighbors' values are in b (zero but for the surface pressure).
                 double residual = -b( r );
                 for ( int k = row_map( r ); k < row_map( r + 1 ); ++k )
                     residual += values( k ) * p( particle_of( entries( k ) ) );
@@ -326,7 +365,7 @@ TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
             EXPECT_GT( checked, system.unknowns / 2 ) << dim;
             ASSERT_GE( second_row, 0.0 ) << dim << "D: the second row's middle particle is checked";
             if ( hydrostatic )
-                EXPECT_LT( worst, 1e-12 ) << dim << "D";
+                EXPECT_LT( worst, 1e-12 ) << dim << "D, variant " << variant;
             else
                 EXPECT_GT( second_row, 1e-2 ) << dim << "D: Eq. 6 of a linear field where the surface cuts the row";
         }

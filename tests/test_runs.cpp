@@ -63,6 +63,54 @@ TYPED_TEST( Runs, HydrostaticStillWater2D )
     EXPECT_NEAR( mid / ( c.density * g * H / 2 ), 1.0, 0.02 ) << "mid-depth " << mid << " Pa";
 }
 
+// The free surface's p = 0 at the top row's centres, half a spacing below the water's surface, puts the floor's
+// pressure that much short of rho g (H - y) (issue 8's bottom error: the fluid within 1.5 l0 of the floor against
+// rho g (H - their mean height), H = 0.3 m = 25 l0, here -2.5 % over 0.3-0.8 s with the surface scheme);
+// method.surface_pressure = "hydrostatic" gives the top row the pressure of that half spacing (README, Still water:
+// +0.07 % here).
+TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
+{
+    const std::vector<std::string> surface_scheme = {
+        "method.preset=stabilised",       "method.gradient=corrected",      "method.surface_threshold=0.9",
+        "method.wall_surface_distance=1.2", "method.surface_density_term=false", "method.repulsion=all",
+        "method.shifting_radius=2",       "method.shifting_surface=tangential" };
+    for ( const bool hydrostatic : { false, true } )
+    {
+        auto sets = surface_scheme;
+        sets.push_back( std::string( "method.surface_pressure=" ) + ( hydrostatic ? "hydrostatic" : "zero" ) );
+        const Case c = caseFile( "still_water_2d.toml", sets );
+        auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
+        const double rho_g = c.density * 9.81, H = 0.3;
+        double sum = 0.0;
+        int frames = 0;
+        for ( int frame = 1; frame <= 16; ++frame )
+        {
+            while ( solver->time() < 0.05 * frame - 1e-9 )
+                solver->step();
+            if ( frame < 6 )
+                continue; // from t = 0.3 s
+            const HostParticles s = solver->snapshot();
+            double p = 0.0, y = 0.0;
+            int near = 0;
+            for ( int i = 0; i < s.size(); ++i )
+                if ( s.type[i] == Fluid && s.x[3 * i + 1] < 1.5 * c.l0 )
+                {
+                    p += s.p[i];
+                    y += s.x[3 * i + 1];
+                    ++near;
+                }
+            ASSERT_GT( near, 30 );
+            sum += p / ( rho_g * ( H * near - y ) ) - 1.0;
+            ++frames;
+        }
+        const double error = sum / frames;
+        if ( hydrostatic )
+            EXPECT_LT( std::abs( error ), 0.005 ) << "bottom error " << 100 * error << " %";
+        else
+            EXPECT_LT( error, -0.015 ) << "bottom error " << 100 * error << " %: half a spacing short";
+    }
+}
+
 // The paper's 2D dam break to t = 0.3 s: finite, fluid count conserved, the front advancing.
 TYPED_TEST( Runs, DamBreak2DTo0p3s )
 {

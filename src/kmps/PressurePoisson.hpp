@@ -82,6 +82,9 @@ struct PressureParameters
     // method.laplacian = "hydrostatic" (Case.hpp): rho g [Pa/m], whose first-order term a cut neighborhood leaves
     // in Eq. 6 goes into the source; zero: Eq. 6 as it is.
     double hydrostatic_gradient[3] = { 0.0, 0.0, 0.0 };
+    // method.surface_pressure = "hydrostatic": rho g l0 / 2 [Pa]; a free-surface fluid particle then has
+    // p = max(0, -head.n), n its outward normal from the weights; zero: p = 0 there, as the paper has it.
+    double surface_head[3] = { 0.0, 0.0, 0.0 };
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -93,6 +96,8 @@ struct PressureSystem
     Kokkos::View<double*, MemorySpace> b;       // one entry per unknown
     Kokkos::View<int*, MemorySpace> row_of;     // particle -> its row, -1 where p = 0 (surface or dummy)
     Kokkos::View<int*, MemorySpace> particle_of; // row -> particle
+    // Per particle, the pressure of a free-surface fluid particle (surface_head); empty where it is zero.
+    Kokkos::View<double*, MemorySpace> surface_p;
     int unknowns = 0;
 };
 
@@ -157,6 +162,53 @@ class PressureAssembly
             unknowns );
         _system.unknowns = unknowns;
 
+        // The free-surface fluid particles' pressure, where it is not zero (surface_head).
+        const double head[3] = { par.surface_head[0], par.surface_head[1], par.surface_head[2] };
+        const bool surface_pressure = head[0] != 0.0 || head[1] != 0.0 || head[2] != 0.0;
+        if ( surface_pressure && _surface_p.extent( 0 ) < static_cast<std::size_t>( n ) )
+            _surface_p = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::surface_p" ), n );
+        _system.surface_p = double_view();
+        if ( surface_pressure )
+            _system.surface_p = Kokkos::subview( _surface_p, Kokkos::make_pair( 0, n ) );
+        const auto surface_p = _system.surface_p;
+        if ( surface_pressure )
+        {
+            const bool stored_weights = weights.extent( 0 ) > 0;
+            const WeightKind weight_kind = op.weight;
+            const double radius = op.re;
+            const int dims = op.dim;
+            Kokkos::parallel_for(
+                "kmps::ppe::surface_pressure", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i ) {
+                    double value = 0.0;
+                    if ( i < rows && type( i ) == Fluid && row_of( i ) < 0 )
+                    {
+                        double d[3] = { 0.0, 0.0, 0.0 }; // sum_j w_ij r_ij over every neighbor within re
+                        auto add = [&]( const int j, const double w ) {
+                            for ( int a = 0; a < 3; ++a )
+                                d[a] += w * ( x( j, a ) - x( i, a ) );
+                        };
+                        if ( stored_weights )
+                        {
+                            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                                if ( weights( k ) >= 0.0 )
+                                    add( neighbors( k ), weights( k ) );
+                        }
+                        else
+                            forEachWeightedNeighbor( weight_kind, radius, dims, offsets, neighbors, x, i,
+                                                     [&]( const int j, const double*, const double r2, const double w ) {
+                                                         if ( r2 < radius * radius )
+                                                             add( j, w );
+                                                     } );
+                        const double norm = math::sqrt( d[0] * d[0] + d[1] * d[1] + d[2] * d[2] );
+                        // The outward normal is -d / |d|: p = max(0, -head.n) = max(0, head.d / |d|).
+                        const double along = norm > 0.0 ? ( head[0] * d[0] + head[1] * d[1] + head[2] * d[2] ) / norm : 0.0;
+                        value = along > 0.0 ? along : 0.0;
+                    }
+                    surface_p( i ) = value;
+                } );
+        }
+
         // One pass over the neighbor rows fills each matrix row into a slot of its own that the neighbor list's
         // offsets bound (row r of particle i has at most 1 + the length of list row i entries, and starts at
         // offsets(i) + r: the slots of successive rows never overlap); a scan of the row lengths and a pack then
@@ -196,6 +248,7 @@ class PressureAssembly
                 double diag = 0.0;
                 bool surface_neighbor = false; // a fluid or wall neighbor within re with p = 0
                 double spread = 0.0;           // (sum_j w_ij r_ij).rho g over the carriers (hydrostatic only)
+                double known = 0.0;            // coef w_ij p_j of the free-surface neighbors (surface_pressure)
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
                     if ( hydrostatic && type( j ) != Dummy )
@@ -203,6 +256,8 @@ class PressureAssembly
                             spread += w_ij * ( x( j, a ) - x( i, a ) ) * rho_g[a];
                     if ( !surface_density_term )
                         surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
+                    if ( surface_pressure && type( j ) == Fluid && row_of( j ) < 0 )
+                        known += coef * w_ij * surface_p( j );
                     pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
                         scratch_entries( e ) = column;
                         scratch_values( e ) = v;
@@ -230,6 +285,7 @@ class PressureAssembly
                 // The row is -(1/rho) Eq. 6 = S; with its first-order term (2d/(lambda n0)) (sum_j w_ij r_ij).rho g
                 // taken out, -(coef) sum_j w_ij (p_j - p_i) + coef spread = S: a hydrostatic p solves it exactly.
                 rhs -= coef * spread;
+                rhs += known; // the free-surface neighbors' p_j, known, on the right
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;
@@ -297,7 +353,7 @@ class PressureAssembly
 
     system_type _system;
     int_view _row_of, _particle_of, _row_map, _row_length, _entries, _scratch_entries;
-    double_view _values, _scratch_values, _b;
+    double_view _values, _scratch_values, _b, _surface_p;
 };
 
 } // namespace kmps

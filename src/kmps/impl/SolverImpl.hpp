@@ -191,6 +191,9 @@ class Solver : public SolverBase
         if ( c.laplacian_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
                 par.hydrostatic_gradient[a] = c.density * c.gravity[a];
+        if ( c.surface_pressure_hydrostatic )
+            for ( int a = 0; a < c.dim; ++a )
+                par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
         const auto p = _s.p;
         const auto x_unknown = _p_unknowns;
         timed( space, StageTimes::Assembly, [&] {
@@ -233,12 +236,14 @@ class Solver : public SolverBase
         // 4-5b. Pressure gradient (Eq. 5) and the correction of velocity and position.
         timed( space, StageTimes::Correction, [&] {
             const auto row_of = system.row_of;
+            const auto surface_p = system.surface_p;
+            const bool surface_pressure = surface_p.extent( 0 ) > 0;
             const bool clamp = c.clamp_negative_pressure;
             Kokkos::parallel_for(
                 "kmps::ppe::scatter", Kokkos::RangePolicy<ExecutionSpace>( space, 0, pressure_rows ),
                 KOKKOS_LAMBDA( const int i ) {
                     const int r = row_of( i );
-                    const double pi = r >= 0 ? x_unknown( r ) : 0.0;
+                    const double pi = r >= 0 ? x_unknown( r ) : surface_pressure ? surface_p( i ) : 0.0;
                     p( i ) = clamp && pi < 0.0 ? 0.0 : pi;
                 } );
             // Eq. 5 at x*, where n* kept the weights of the same list.

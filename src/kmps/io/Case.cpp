@@ -607,6 +607,11 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         c.repulsion_hydrostatic = reference == "hydrostatic";
     else
         in.error( "method.repulsion_reference", "unknown reference '" + reference + "' (use minimum or hydrostatic)" );
+    const std::string surface_pressure = in.string( "method.surface_pressure", std::string( "zero" ) );
+    if ( surface_pressure == "zero" || surface_pressure == "hydrostatic" )
+        c.surface_pressure_hydrostatic = surface_pressure == "hydrostatic";
+    else
+        in.error( "method.surface_pressure", "unknown choice '" + surface_pressure + "' (use zero or hydrostatic)" );
     const std::string laplacian = in.string( "method.laplacian", std::string( "standard" ) );
     if ( laplacian == "standard" || laplacian == "hydrostatic" )
         c.laplacian_hydrostatic = laplacian == "hydrostatic";
@@ -1169,6 +1174,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "repulsion", c.repulsion_from_all ? "all" : "carriers" },
                                      { "repulsion_reference", c.repulsion_hydrostatic ? "hydrostatic" : "minimum" },
                                      { "laplacian", c.laplacian_hydrostatic ? "hydrostatic" : "standard" },
+                                     { "surface_pressure", c.surface_pressure_hydrostatic ? "hydrostatic" : "zero" },
                                      { "clamp_negative_pressure", c.clamp_negative_pressure },
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
                                      { "collision", c.collision },

@@ -102,6 +102,11 @@ struct Case
     // p_j - rho g.(r_j - r_i), which a hydrostatic field does not have: the repulsion vanishes at rest.
     bool laplacian_hydrostatic = false;
     bool repulsion_hydrostatic = false;
+    // Not in the paper (false keeps it): method.surface_pressure = "hydrostatic" gives a free-surface fluid particle,
+    // whose centre lies half a spacing inside the water, the pressure of that half spacing, rho (l0/2) max(0, -g.n)
+    // with n the outward normal from the weights of n (-sum_j w_ij r_ij, every neighbor), instead of the paper's
+    // p = 0: the Dirichlet value of its PPE neighbors' rows, and its pressure in the gradient.
+    bool surface_pressure_hydrostatic = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;

@@ -511,6 +511,8 @@ class DistributedSolver : public SolverBase
             refuse( "method.laplacian = \"hydrostatic\"" );
         if ( c.repulsion_hydrostatic )
             refuse( "method.repulsion_reference = \"hydrostatic\"" );
+        if ( c.surface_pressure_hydrostatic )
+            refuse( "method.surface_pressure = \"hydrostatic\"" );
         if ( c.pressure_solver == PressureSolver::SsorPcg )
             refuse( "solver.method = \"ssor-pcg\"" );
         if ( c.pressure_solver == PressureSolver::AmgPcg && !hypreMissing().empty() )
