@@ -110,6 +110,7 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
     const double coef = op.dim / op.n0;
     const int dim = op.dim;
     const double det_min = dim == 3 ? 0.008 : 0.04; // a geometric mean eigenvalue of M of 0.2
+    const bool hydrostatic_reference = rho_g[0] != 0.0 || rho_g[1] != 0.0 || rho_g[2] != 0.0;
     // The paper's gradient (Eq. 5 with the local minimum, at the kept weights) by its own kernel on CPUs, one loop
     // without branches, which the compiler vectorizes: a pair that does not count (a dummy, or at re or beyond)
     // adds (phi_j - phi_hat) 0 / r2 = +-0 to g, which changes no bit of g (never -0: it starts at +0), so g is the
@@ -139,11 +140,12 @@ void gradient( const ExecutionSpace& space, const Operator& op, const Kokkos::Vi
                 return type( j ) == Fluid || ( type( j ) == Wall && ( !corrected || row_of( j ) >= 0 ) );
             };
             double phi_hat = phi( i );
-            // phi_j as the minimum sees it: less the hydrostatic part of the difference where rho_g is given (its
-            // zero changes no bit of phi_j).
+            // phi_j as the minimum sees it: less the hydrostatic part of the difference where rho_g is given.
             const auto seen = [&]( const int j ) {
-                return phi( j ) - ( rho_g[0] * ( x( j, 0 ) - x( i, 0 ) ) + rho_g[1] * ( x( j, 1 ) - x( i, 1 ) ) +
-                                    rho_g[2] * ( x( j, 2 ) - x( i, 2 ) ) );
+                return !hydrostatic_reference
+                           ? phi( j )
+                           : phi( j ) - ( rho_g[0] * ( x( j, 0 ) - x( i, 0 ) ) + rho_g[1] * ( x( j, 1 ) - x( i, 1 ) ) +
+                                          rho_g[2] * ( x( j, 2 ) - x( i, 2 ) ) );
             };
             // Over the neighbors within re: a kept weight is -1 exactly where r2 < re^2 fails (numberDensity
             // formed both from the same differences), so with kept weights no distance is formed again.
