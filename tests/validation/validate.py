@@ -58,7 +58,8 @@ SURFACE = ["method.preset=stabilised", "method.gradient=corrected", "method.surf
 STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
-          "surface": "stabilised + corrected + surface options"}
+          "surface": "stabilised + corrected + surface options",
+          "hydrostatic": "surface options + shifting options + hydrostatic options"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):
@@ -265,14 +266,20 @@ def still_water_series(run, depth, l0, vertical):
     return np.array(rows[1:])  # frame 0 is the initial state (p = 0)
 
 
+# The eighteenth landing's options (README, Still water), on the surface scheme with the fifteenth landing's two
+# shifting options: a fluid at rest an exact solution of the step, the free surface's pressure at the water's.
+HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
+                         "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
+                         "method.surface_pressure=hydrostatic"]
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
-                 "surface": SURFACE}
+                 "surface": SURFACE, "hydrostatic": HYDROSTATIC}
 
 
 def cmd_stillwater(args):
     """2D still water (H = 0.3 m, l0 = 0.012 m) to t = 2 s for the paper's scheme, the stabilised preset and the
-    stabilised preset with the corrected gradient, and the surface scheme; --min-gain: the paper's final RMS speed
+    stabilised preset with the corrected gradient, the surface scheme, and the surface scheme with the shifting and
+    hydrostatic options; --min-gain: the paper's final RMS speed
     over the stabilised one at least this; --max-bottom-sd: the stabilised bottom error's sd over the frames
     t >= 0.5 s at most this; --max-surface-early: the surface scheme's mean RMS speed over 0.5-1 s at most this
     [m/s] (before the instability that starts at the walls has grown)."""
@@ -286,7 +293,7 @@ def cmd_stillwater(args):
         late = r[r[:, 0] >= 0.5 - 1e-9]
         first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
         last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
-        print(f"still water 2D {name:10s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
+        print(f"still water 2D {name:11s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
               f" 1.5-2 s {1000 * last:.1f}, growth {last / first:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
               f" sd {100 * late[:, 2].std():.2f} %; depth profile {100 * late[:, 3].mean():.2f} % RMS;"
               f" surface range {late[:, 4].mean():.2f} l0 (means over t >= 0.5 s); at 2 s the top three rows"
