@@ -4,10 +4,11 @@
 //     (2d / (n0 lambda rho0)) sum_j w_ij (p_i - p_j) + (alpha / dt^2) p_i = S_i
 // where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
-// particles have p = 0 and no row. The matrix is symmetric positive definite. Two options beside the paper
-// (PressureParameters): wall particles beside the free surface have p = 0 too, rows with a free-surface
-// neighbor can leave out the density term of Eq. 7, and Eq. 6's first-order term for the hydrostatic gradient can
-// go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero).
+// particles have p = 0 and no row. The matrix is symmetric positive definite. Options beside the paper
+// (PressureParameters): wall particles beside the free surface have p = 0 too; rows with a free-surface
+// neighbor can leave out the density term of Eq. 7; Eq. 6's first-order term for the hydrostatic gradient can
+// go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero); and a free-surface
+// fluid particle can carry the pressure of the half spacing of water above its centre, a known p_j in the rows.
 #include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -334,7 +335,7 @@ class PressureAssembly
     {
         return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _row_length.span() +
                                  _entries.span() + _scratch_entries.span() ) +
-               sizeof( double ) * ( _values.span() + _scratch_values.span() + _b.span() );
+               sizeof( double ) * ( _values.span() + _scratch_values.span() + _b.span() + _surface_p.span() );
     }
 
   private:
