@@ -69,6 +69,27 @@ bool isolatedRow( const double diag, const double coef, const double n0, double&
     return true;
 }
 
+// f(j, w_ij) for each neighbor j within re of particle i's list row, in the list's order: from the weights
+// numberDensity kept (`stored`, -1 at re and beyond) or computed here.
+template <class Weights, class Offsets, class Neighbors, class Positions, class F>
+KOKKOS_INLINE_FUNCTION void forEachRowWeight( const bool stored, const Weights& weights, const WeightKind kind,
+                                              const double re, const int dim, const Offsets& offsets,
+                                              const Neighbors& neighbors, const Positions& x, const int i, F&& f )
+{
+    if ( stored )
+    {
+        for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+            if ( weights( k ) >= 0.0 )
+                f( neighbors( k ), weights( k ) );
+    }
+    else
+        forEachWeightedNeighbor( kind, re, dim, offsets, neighbors, x, i,
+                                 [&]( const int j, const double*, const double r2, const double w ) {
+                                     if ( r2 < re * re )
+                                         f( j, w );
+                                 } );
+}
+
 struct PressureParameters
 {
     SourceKind source;
@@ -185,22 +206,11 @@ class PressureAssembly
                     if ( i < rows && type( i ) == Fluid && row_of( i ) < 0 )
                     {
                         double d[3] = { 0.0, 0.0, 0.0 }; // sum_j w_ij r_ij over every neighbor within re
-                        auto add = [&]( const int j, const double w ) {
-                            for ( int a = 0; a < 3; ++a )
-                                d[a] += w * ( x( j, a ) - x( i, a ) );
-                        };
-                        if ( stored_weights )
-                        {
-                            for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
-                                if ( weights( k ) >= 0.0 )
-                                    add( neighbors( k ), weights( k ) );
-                        }
-                        else
-                            forEachWeightedNeighbor( weight_kind, radius, dims, offsets, neighbors, x, i,
-                                                     [&]( const int j, const double*, const double r2, const double w ) {
-                                                         if ( r2 < radius * radius )
-                                                             add( j, w );
-                                                     } );
+                        forEachRowWeight( stored_weights, weights, weight_kind, radius, dims, offsets, neighbors, x, i,
+                                          [&]( const int j, const double w ) {
+                                              for ( int a = 0; a < 3; ++a )
+                                                  d[a] += w * ( x( j, a ) - x( i, a ) );
+                                          } );
                         const double norm = math::sqrt( d[0] * d[0] + d[1] * d[1] + d[2] * d[2] );
                         // The outward normal is -d / |d|: p = max(0, -head.n) = max(0, head.d / |d|).
                         const double along = norm > 0.0 ? ( head[0] * d[0] + head[1] * d[1] + head[2] * d[2] ) / norm : 0.0;
@@ -248,17 +258,10 @@ class PressureAssembly
                 int e = diag_slot + 1;
                 double diag = 0.0;
                 bool surface_neighbor = false; // a fluid or wall neighbor within re with p = 0
-                double spread = 0.0;           // (sum_j w_ij r_ij).rho g over the carriers (hydrostatic only)
-                double known = 0.0;            // coef w_ij p_j of the free-surface neighbors (surface_pressure)
                 // One term of the row: a neighbor within re that carries a pressure.
                 auto term = [&]( const int j, const double w_ij ) {
-                    if ( hydrostatic && type( j ) != Dummy )
-                        for ( int a = 0; a < 3; ++a )
-                            spread += w_ij * ( x( j, a ) - x( i, a ) ) * rho_g[a];
                     if ( !surface_density_term )
                         surface_neighbor = surface_neighbor || ( type( j ) != Dummy && row_of( j ) < 0 );
-                    if ( surface_pressure && type( j ) == Fluid && row_of( j ) < 0 )
-                        known += coef * w_ij * surface_p( j );
                     pressureRowTerm( type( j ), row_of( j ), coef, w_ij, diag, [&]( const int column, const double v ) {
                         scratch_entries( e ) = column;
                         scratch_values( e ) = v;
@@ -283,16 +286,35 @@ class PressureAssembly
                                  ? standardSource( n_star( i ), n0, dt )
                                  : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta,
                                                    surface_density_term || !surface_neighbor ? gamma : 0.0, dt );
-                // The row is -(1/rho) Eq. 6 = S; with its first-order term (2d/(lambda n0)) (sum_j w_ij r_ij).rho g
-                // taken out, -(coef) sum_j w_ij (p_j - p_i) + coef spread = S: a hydrostatic p solves it exactly.
-                rhs -= coef * spread;
-                rhs += known; // the free-surface neighbors' p_j, known, on the right
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;
                 length( r ) = e - diag_slot;
                 b( r ) = rhs;
             } );
+        // The options' terms of the source, in a pass of their own (the paper's rows above stay as fast as they
+        // were): the row is -(1/rho) Eq. 6 = S; with its first-order term (2d/(lambda n0)) (sum_j w_ij r_ij).rho g
+        // taken out, coef sum_j w_ij (p_i - p_j) + coef spread = S, which a hydrostatic p solves exactly; the
+        // free-surface neighbors' known p_j go to the right. (A row without carriers, p = 0, gets nothing.)
+        if ( hydrostatic || surface_pressure )
+            Kokkos::parallel_for(
+                "kmps::ppe::assemble_options", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
+                KOKKOS_LAMBDA( const int r ) {
+                    const int i = particle_of( r );
+                    double spread = 0.0, known = 0.0;
+                    forEachRowWeight( stored, weights, kind, re, dim, offsets, neighbors, x, i,
+                                      [&]( const int j, const double w_ij ) {
+                                          if ( hydrostatic && type( j ) != Dummy )
+                                              for ( int a = 0; a < 3; ++a )
+                                                  spread += w_ij * ( x( j, a ) - x( i, a ) ) * rho_g[a];
+                                          if ( surface_pressure && type( j ) == Fluid && row_of( j ) < 0 )
+                                              known += coef * w_ij * surface_p( j );
+                                      } );
+                    double rhs = b( r );
+                    rhs -= coef * spread;
+                    rhs += known;
+                    b( r ) = rhs;
+                } );
         int nnz = 0;
         Kokkos::parallel_scan(
             "kmps::ppe::row_map", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns + 1 ),
