@@ -18,6 +18,27 @@ class Operators : public ::testing::Test
 };
 TYPED_TEST_SUITE( Operators, test::Backends, test::BackendName );
 
+namespace
+{
+// A tank 0.1 m wide (0.08 x 0.08 in 3D) with water 0.1 m deep on its lattice, l0 = 0.01 m.
+Case tankAtRest( const int dim )
+{
+    return test::stillTank( dim, dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
+                            dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
+}
+
+// Its particles with p = rho g (depth - height) at every pressure carrier (0 at the dummies).
+HostParticles hydrostaticParticles( const Case& c, const double rho_g, const double depth )
+{
+    auto h = generateParticles( c );
+    h.p.assign( h.size(), 0.0 );
+    for ( int i = 0; i < h.size(); ++i )
+        if ( h.type[i] != Dummy )
+            h.p[i] = rho_g * ( depth - h.x[3 * i + c.dim - 1] );
+    return h;
+}
+} // namespace
+
 TYPED_TEST( Operators, GradientOfLinearAndLaplacianOfQuadratic )
 {
     using exec = TypeParam;
@@ -166,15 +187,10 @@ TYPED_TEST( Operators, RepulsionFromAllNeighborsBesideAWall )
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
-                                        dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
-        auto h = generateParticles( c );
+        const Case c = tankAtRest( dim );
         const int up = dim - 1;
         const double rho_g = 1000.0 * 9.81, depth = 0.1;
-        h.p.assign( h.size(), 0.0 );
-        for ( int i = 0; i < h.size(); ++i )
-            if ( h.type[i] != Dummy )
-                h.p[i] = rho_g * ( depth - h.x[3 * i + up] );
+        const auto h = hydrostaticParticles( c, rho_g, depth );
         // The fluid particle next to the wall x = 0, half way down (and mid-way along y in 3D).
         int beside = -1;
         for ( int i = 0; i < h.size(); ++i )
@@ -217,15 +233,10 @@ TYPED_TEST( Operators, HydrostaticReferenceLeavesNoRepulsionAtRest )
     using mem = test::Memory<exec>;
     for ( int dim : { 2, 3 } )
     {
-        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.1, 0.15, 0.0 } : Vec3{ 0.08, 0.08, 0.12 },
-                                        dim == 2 ? Vec3{ 0.1, 0.1, 0.0 } : Vec3{ 0.08, 0.08, 0.1 }, 0.05 );
-        auto h = generateParticles( c );
+        const Case c = tankAtRest( dim );
         const int up = dim - 1;
         const double g = 9.81, rho = 1000.0, depth = 0.1;
-        h.p.assign( h.size(), 0.0 );
-        for ( int i = 0; i < h.size(); ++i )
-            if ( h.type[i] != Dummy )
-                h.p[i] = rho * g * ( depth - h.x[3 * i + up] );
+        const auto h = hydrostaticParticles( c, rho * g, depth );
         auto s = toDevice<mem>( h );
         const double re = 2.5;
         NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
