@@ -134,6 +134,71 @@ TYPED_TEST( Operators, PaperGradientAtKeptWeightsIsTheGeneralLoop )
     }
 }
 
+// method.source_density = "compatible" (not in the paper): a displacement dx of the particles changes the source's
+// number density n~ by the transpose of Eq. 5: sum_i p_i dn~_i = (n0 / d) sum_k <grad p>_k . dx_k for any p (here
+// zero within 2 re of the lattice's faces, where the neighborhoods are whole) and any dx, with <grad p> by the
+// gradient kernel (Eq. 5, p_hat = p_i). Central differences in dx.
+TYPED_TEST( Operators, CompatibleSourceDensityRespondsAsTheTransposeOfTheGradient )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const double l0 = 0.01;
+    for ( int dim : { 2, 3 } )
+        for ( double re : { 2.1, 2.5 } )
+            for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+            {
+                const int n = dim == 2 ? 16 : 11, margin = static_cast<int>( std::ceil( 2.0 * re ) );
+                auto h = test::lattice( dim, n, l0 );
+                const int np = h.size();
+                unsigned state = 2024u;
+                auto random = [&state]() {
+                    state = state * 1664525u + 1013904223u;
+                    return static_cast<double>( state >> 8 ) / 16777216.0 - 0.5;
+                };
+                std::vector<double> dx( 3 * np, 0.0 );
+                h.p.assign( np, 0.0 );
+                h.u.assign( 3 * np, 0.0 );
+                for ( int i = 0; i < np; ++i )
+                {
+                    bool inside = true;
+                    for ( int a = 0; a < dim; ++a )
+                    {
+                        const int c = static_cast<int>( h.x[3 * i + a] / l0 );
+                        inside = inside && c >= margin && c < n - margin;
+                        dx[3 * i + a] = random() * l0;
+                    }
+                    h.p[i] = inside ? 1000.0 * random() : 0.0;
+                }
+                const Operator op = makeOperator( kind, dim, l0, re );
+                auto [s, list] = test::withNeighbors<exec>( h, dim, n, l0, re + 0.5 );
+                Kokkos::View<double* [3], mem> grad( "grad", np );
+                gradient( exec(), op, s.x, s.type, list, s.p, false, grad, np );
+                const auto g = test::toHostView( grad );
+                double rhs = 0.0;
+                for ( int k = 0; k < np; ++k )
+                    for ( int a = 0; a < dim; ++a )
+                        rhs += op.n0 / dim * g( k, a ) * dx[3 * k + a];
+                // n~ at x + eps dx and x - eps dx, with the list of x (eps dx is far inside its skin).
+                const double eps = 1.0e-6;
+                double lhs = 0.0;
+                for ( double sign : { 1.0, -1.0 } )
+                {
+                    auto moved = h;
+                    for ( int i = 0; i < 3 * np; ++i )
+                        moved.x[i] += sign * eps * dx[i];
+                    auto m = toDevice<mem>( moved );
+                    Kokkos::View<double*, mem> source( "n~", np );
+                    sourceNumberDensity( exec(), op, m.x, list, source, np );
+                    const auto ns = test::toHostView( source );
+                    for ( int i = 0; i < np; ++i )
+                        lhs += sign * h.p[i] * ns( i ) / ( 2.0 * eps );
+                }
+                const std::string what = std::to_string( dim ) + "D re = " + std::to_string( re ) + " " + weightName( kind );
+                EXPECT_GT( std::abs( rhs ), 1.0 ) << what;
+                EXPECT_NEAR( lhs, rhs, 1.0e-6 * std::abs( rhs ) ) << what;
+            }
+}
+
 // The corrected gradient (not in the paper): exact for a linear field also where the neighborhood is cut (the
 // lattice's top face, its corner), where Eq. 5 gives a fraction of it; on the full lattice it is Eq. 5.
 TYPED_TEST( Operators, CorrectedGradientIsExactWhereTheNeighborhoodIsCut )

@@ -111,6 +111,55 @@ TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
     }
 }
 
+// Still water (README, Still water): the surface scheme with the hydrostatic options, the fluid's RMS speed over
+// 0.5-1 s. With the compatible source density (the PPE's response to the positions the transpose of the
+// gradient) and gravity ramped over 0.3 s it stays below 1.5 mm/s (1.0 measured); without them it is above
+// 6 mm/s (13.1; each alone 2.5 and 3.8).
+TYPED_TEST( Runs, CompatibleSourceAndGravityRampKeepStillWaterStill )
+{
+    const std::vector<std::string> scheme = {
+        "method.preset=stabilised",          "method.gradient=corrected",         "method.surface_threshold=0.9",
+        "method.wall_surface_distance=1.2",  "method.surface_density_term=false", "method.repulsion=all",
+        "method.shifting_radius=2",          "method.shifting_surface=tangential", "method.laplacian=hydrostatic",
+        "method.repulsion_reference=hydrostatic", "method.surface_pressure=hydrostatic" };
+    for ( const bool still : { true, false } )
+    {
+        auto sets = scheme;
+        if ( still )
+        {
+            sets.push_back( "method.source_density=compatible" );
+            sets.push_back( "time.gravity_ramp=\"0.3 s\"" );
+        }
+        const Case c = caseFile( "still_water_2d.toml", sets );
+        auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
+        double sum = 0.0;
+        int frames = 0;
+        for ( int frame = 1; frame <= 20; ++frame )
+        {
+            while ( solver->time() < 0.05 * frame - 1e-9 )
+                solver->step();
+            if ( frame < 10 )
+                continue; // from t = 0.5 s
+            const HostParticles s = solver->snapshot();
+            double u2 = 0.0;
+            int fluid = 0;
+            for ( int i = 0; i < s.size(); ++i )
+                if ( s.type[i] == Fluid )
+                {
+                    u2 += s.u[3 * i] * s.u[3 * i] + s.u[3 * i + 1] * s.u[3 * i + 1];
+                    ++fluid;
+                }
+            sum += std::sqrt( u2 / fluid );
+            ++frames;
+        }
+        const double rms = sum / frames;
+        if ( still )
+            EXPECT_LT( rms, 1.5e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
+        else
+            EXPECT_GT( rms, 6.0e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
+    }
+}
+
 // The paper's 2D dam break to t = 0.3 s: finite, fluid count conserved, the front advancing.
 TYPED_TEST( Runs, DamBreak2DTo0p3s )
 {

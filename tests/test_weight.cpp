@@ -115,6 +115,61 @@ TEST( Lattice, HandCountedStandardWeight )
     EXPECT_NEAR( d.lambda, c.lambda * 0.012 * 0.012, 1.0e-18 );
 }
 
+// method.source_density = "compatible": the source's weight w~ has the slope -w / r (so that its number density
+// responds to the positions as the transpose of Eq. 5's kernel) and vanishes at re, for each weight; by hand for
+// the log weight in 2D at 2 l0: 4 neighbors at 1 (w = log 2) and 4 at sqrt 2 (w = log sqrt 2).
+TEST( Weight, SourceWeightHasTheSlopeOfTheGradientsKernel )
+{
+    const double re = 0.03;
+    for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+    {
+        for ( double r : { 0.004, 0.01, 0.017, 0.025, 0.0299 } )
+        {
+            const double h = 1.0e-7 * r;
+            const double slope = ( sourceWeight( kind, r + h, re ) - sourceWeight( kind, r - h, re ) ) / ( 2.0 * h );
+            EXPECT_NEAR( -slope, weight( kind, r, re ) / r, 1.0e-6 * weight( kind, 0.004, re ) / 0.004 )
+                << weightName( kind ) << " r = " << r;
+        }
+        EXPECT_NEAR( sourceWeight( kind, re * ( 1.0 - 1.0e-9 ), re ), 0.0, 1.0e-15 ) << weightName( kind );
+        EXPECT_EQ( sourceWeight( kind, re, re ), 0.0 );
+    }
+    const auto c = sourceDensityConstants( WeightKind::Logarithmic, 2, 1.0, 2.0 );
+    const double a = std::log( 2.0 ), b = std::log( std::sqrt( 2.0 ) );
+    EXPECT_NEAR( c.n0, 4.0 * a * a / 2.0 + 4.0 * b * b / 2.0, 1.0e-14 );
+    // (sum_j -r w') n~0 / n0^2, -r w' = 1 for the log weight: 8 neighbors.
+    EXPECT_NEAR( c.scale, 8.0 * c.n0 / ( ( 4.0 * a + 4.0 * b ) * ( 4.0 * a + 4.0 * b ) ), 1.0e-14 );
+}
+
+// The scale makes a uniform compression of the lattice, x -> (1 - e) x, change the source of n~ as much as Eq. 4's
+// n changes the paper's: (n~(e) - n~0) / n~0 scale = (n(e) - n0) / n0 to first order in e.
+TEST( Lattice, SourceDensityScaleMatchesAUniformCompression )
+{
+    for ( int dim : { 2, 3 } )
+        for ( double re : { 2.1, 2.5, 3.1 } )
+            for ( auto kind : { WeightKind::Standard, WeightKind::Logarithmic, WeightKind::KondoKoshizuka } )
+            {
+                const double e = 1.0e-6;
+                const auto plain = latticeConstants( kind, dim, 1.0, re );
+                const auto source = sourceDensityConstants( kind, dim, 1.0, re );
+                // the compressed lattice seen from re / (1 - e): the same pairs, each at (1 - e) of its distance
+                const int m = static_cast<int>( std::ceil( re ) );
+                double n = 0.0, ns = 0.0;
+                for ( int k = dim == 3 ? -m : 0; k <= ( dim == 3 ? m : 0 ); ++k )
+                    for ( int j = -m; j <= m; ++j )
+                        for ( int i = -m; i <= m; ++i )
+                        {
+                            const double q = std::sqrt( double( i * i + j * j + k * k ) );
+                            if ( q == 0.0 || q >= re )
+                                continue;
+                            n += weight( kind, ( 1.0 - e ) * q, re );
+                            ns += sourceWeight( kind, ( 1.0 - e ) * q, re );
+                        }
+                const double dn = ( n - plain.n0 ) / plain.n0, dns = ( ns - source.n0 ) / source.n0 * source.scale;
+                EXPECT_GT( dn, 0.0 );
+                EXPECT_NEAR( dns, dn, 1.0e-5 * dn ) << dim << "D re = " << re << " " << weightName( kind );
+            }
+}
+
 template <class ExecutionSpace>
 class Density : public ::testing::Test
 {
@@ -140,5 +195,17 @@ TYPED_TEST( Density, InteriorOfALatticeIsN0 )
                 EXPECT_NEAR( density( centre ), op.n0, 1.0e-12 * op.n0 )
                     << dim << "D re = " << re << " " << weightName( kind );
                 EXPECT_LT( density( 0 ), op.n0 ) << "a corner particle sees fewer neighbors";
+                // The compatible source's density there is n~0, by the positions and by numberDensity's weights.
+                Kokkos::View<double*, test::Memory<exec>> source( "n~", s.n ), kept( "kept", list.neighbors.extent( 0 ) ),
+                    n_kept( "n", s.n ), source_kept( "n~ kept", s.n );
+                sourceNumberDensity( exec(), op, s.x, list, source, s.n );
+                numberDensity( exec(), op, s.x, list, n_kept, s.n, kept );
+                sourceNumberDensity( exec(), op, s.x, list, source_kept, s.n, kept );
+                const auto ns = test::toHostView( source );
+                const auto nk = test::toHostView( source_kept );
+                const double n0_source = sourceDensityConstants( kind, dim, l0, re ).n0;
+                EXPECT_NEAR( ns( centre ), n0_source, 1.0e-12 * n0_source ) << dim << "D re = " << re << " " << weightName( kind );
+                for ( int i = 0; i < s.n; ++i )
+                    ASSERT_NEAR( nk( i ), ns( i ), 1.0e-13 * n0_source ) << "particle " << i;
             }
 }

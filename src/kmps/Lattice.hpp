@@ -39,6 +39,37 @@ inline LatticeConstants latticeConstants( const WeightKind kind, const int dim, 
     return { n0, r2w / n0 };
 }
 
+// method.source_density = "compatible": n~0 = sum_j w~(|r_j|) on the lattice (Weight.hpp, sourceWeight), and the
+// scale that gives a uniform compression of the lattice, x -> (1 - e) x, the source Eq. 4's n gives it:
+// dn / n0 = e sum_j (-r w') / n0 and dn~ / n~0 = e sum_j w / n~0 = e n0 / n~0, so scale = sum_j (-r w') n~0 / n0^2.
+struct SourceDensityConstants
+{
+    double n0;    // n~0
+    double scale; // the source of n~ is multiplied by it
+};
+
+inline SourceDensityConstants sourceDensityConstants( const WeightKind kind, const int dim, const double l0,
+                                                      const double re_over_l0 )
+{
+    const int m = static_cast<int>( std::ceil( re_over_l0 ) );
+    const int mz = dim == 3 ? m : 0;
+    const double re = re_over_l0 * l0;
+    double n0 = 0.0, n0_source = 0.0, slope = 0.0;
+    for ( int k = -mz; k <= mz; ++k )
+        for ( int j = -m; j <= m; ++j )
+            for ( int i = -m; i <= m; ++i )
+            {
+                const double q2 = double( i * i + j * j + k * k );
+                if ( q2 == 0.0 || q2 >= re_over_l0 * re_over_l0 )
+                    continue;
+                const double r = std::sqrt( q2 ) * l0;
+                n0 += weight( kind, r, re );
+                n0_source += sourceWeight( kind, r, re );
+                slope -= weightSlope( kind, r, re );
+            }
+    return { n0_source, slope * n0_source / ( n0 * n0 ) };
+}
+
 } // namespace kmps
 
 namespace kmps

@@ -7,8 +7,9 @@
 // particles have p = 0 and no row. The matrix is symmetric positive definite. Options beside the paper
 // (PressureParameters): wall particles beside the free surface have p = 0 too; rows with a free-surface
 // neighbor can leave out the density term of Eq. 7; Eq. 6's first-order term for the hydrostatic gradient can
-// go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero); and a free-surface
-// fluid particle can carry the pressure of the half spacing of water above its centre, a known p_j in the rows.
+// go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero); a free-surface
+// fluid particle can carry the pressure of the half spacing of water above its centre, a known p_j in the rows;
+// and the source can take its number densities with the weight whose slope is Eq. 5's kernel (compatible).
 #include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -107,6 +108,11 @@ struct PressureParameters
     // method.surface_pressure = "hydrostatic": rho g l0 / 2 [Pa]; a free-surface fluid particle then has
     // p = max(0, -head.n), n its outward normal from the weights; zero: p = 0 there, as the paper has it.
     double surface_head[3] = { 0.0, 0.0, 0.0 };
+    // method.source_density = "compatible": n~0 and the scale of the source of n~ (Lattice.hpp); n~*, n~^k and
+    // n~^{k-1} come in place of n*, n^k and n^{k-1} (assemble's source_star; n* still marks the free surface).
+    // source_n0 = 0: the paper's source of n.
+    double source_n0 = 0.0;
+    double source_scale = 1.0;
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -141,7 +147,7 @@ class PressureAssembly
                                  const double dt, const Kokkos::View<double* [3], MemorySpace>& x,
                                  const int_view& type, const NeighborList<MemorySpace>& list,
                                  const double_view& n_star, const double_view& n_k, const double_view& n_prev,
-                                 const int n, const double_view& weights = {} )
+                                 const int n, const double_view& weights = {}, const double_view& source_star = {} )
     {
         ScopedRegion region( "kmps::ppe::assemble" );
         const int rows = list.rows;
@@ -246,6 +252,9 @@ class PressureAssembly
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
+        const bool compatible = par.source_n0 > 0.0;
+        const double source_n0 = compatible ? par.source_n0 : n0, source_scale = par.source_scale;
+        const auto n_source = compatible ? source_star : n_star;
         const bool stored = weights.extent( 0 ) > 0;
         const double rho_g[3] = { par.hydrostatic_gradient[0], par.hydrostatic_gradient[1],
                                   par.hydrostatic_gradient[2] };
@@ -283,9 +292,11 @@ class PressureAssembly
                                              } );
                 double diagonal = diag + diag_shift;
                 double rhs = source == SourceKind::Standard
-                                 ? standardSource( n_star( i ), n0, dt )
-                                 : improvedSource( n_star( i ), n_k( i ), n_prev( i ), n0, beta,
+                                 ? standardSource( n_source( i ), source_n0, dt )
+                                 : improvedSource( n_source( i ), n_k( i ), n_prev( i ), source_n0, beta,
                                                    surface_density_term || !surface_neighbor ? gamma : 0.0, dt );
+                if ( compatible )
+                    rhs *= source_scale;
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;

@@ -34,6 +34,46 @@ double weight( const WeightKind kind, const double r, const double re )
     return 0.0;
 }
 
+// The weight of the source's number density with method.source_density = "compatible" (not in the paper):
+//   w~(r) = integral from r to re of w(s) / s ds,   so that   -dw~/dr = w(r) / r,
+// log: log^2(re/r) / 2; standard: re/r - 1 - log(re/r); Kondo-Koshizuka: re/r - r/re - 2 log(re/r); zero at re.
+// A displacement dx of the particles then changes n~_i = sum_j w~_ij by sum_j (w_ij / r_ij^2) r_ij.(dx_i - dx_j):
+// pair by pair the kernel r_ij w_ij / r_ij^2 of Eq. 5, so that the PPE's source responds to the positions as the
+// transpose of the gradient that moves them (README, Still water).
+KOKKOS_INLINE_FUNCTION
+double sourceWeight( const WeightKind kind, const double r, const double re )
+{
+    if ( r >= re )
+        return 0.0;
+    const double rr = r > min_weight_distance_fraction * re ? r : min_weight_distance_fraction * re;
+    const double l = math::log( re / rr );
+    switch ( kind )
+    {
+    case WeightKind::Standard:
+        return re / rr - 1.0 - l;
+    case WeightKind::Logarithmic:
+        return 0.5 * l * l;
+    case WeightKind::KondoKoshizuka:
+        return re / rr - rr / re - 2.0 * l;
+    }
+    return 0.0;
+}
+
+// r dw/dr for r < re (the lattice's response to a uniform compression, Lattice.hpp).
+inline double weightSlope( const WeightKind kind, const double r, const double re )
+{
+    switch ( kind )
+    {
+    case WeightKind::Standard:
+        return -re / r;
+    case WeightKind::Logarithmic:
+        return -1.0;
+    case WeightKind::KondoKoshizuka:
+        return -re / r + r / re;
+    }
+    return 0.0;
+}
+
 // a t + c, fused where the CPU has FMA (one rounding: the same bits on every CPU backend).
 KOKKOS_INLINE_FUNCTION
 double mulAdd( const double a, const double t, const double c )

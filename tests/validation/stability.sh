@@ -4,7 +4,10 @@
 # step's Jacobian is 1 (to 1e-6; the stabilised preset with the corrected gradient, without shifting and with
 # shifting at method.shifting_radius = 2: at the preset's 2.5 l0 the shifting itself moves the lattice's shear away
 # from the sites, |lambda| = 1.0013 here). With gravity the scheme's leading mode grows (README, Still water):
-# printed, not checked.
+# printed, not checked. Without gravity again, with the surface options (no density term in the rows beside the
+# surface, beta_s = 0.9, the repulsion over every neighbor): the paper's source of n lets a mode grow there
+# (|lambda| = 1.00045 here), method.source_density = "compatible", whose response to the positions is the
+# transpose of the gradient, does not (1 to 1e-6).
 set -euo pipefail
 tool=$1
 out=$2
@@ -42,6 +45,23 @@ for shifting in 0 0.03; do
     awk -v l="$largest" 'BEGIN { exit !(l != "" && l <= 1.000001 && l >= 0.999999) }' || {
         echo "FAIL: the still tank without gravity has a mode with |lambda| = $largest" >&2
         cat "$out/no_gravity_$shifting.txt" >&2
+        exit 1
+    }
+done
+surface=(--set method.surface_density_term=false --set method.surface_threshold=0.9 --set method.repulsion=all
+         --set method.shifting=0 --set "$no_gravity")
+for source in standard compatible; do
+    "$tool" "$out/tank.toml" "${scheme[@]}" "${surface[@]}" --set method.source_density=$source >"$out/surface_$source.txt"
+    largest=$(awk '/largest \|lambda\|/ { getline; print $5; exit }' "$out/surface_$source.txt")
+    echo "largest |lambda| without gravity, surface options, source density $source: $largest"
+    if [ "$source" = standard ]; then
+        ok=$(awk -v l="$largest" 'BEGIN { print (l != "" && l > 1.0001) }')
+    else
+        ok=$(awk -v l="$largest" 'BEGIN { print (l != "" && l <= 1.000001 && l >= 0.999999) }')
+    fi
+    [ "$ok" = 1 ] || {
+        echo "FAIL: source density $source, without gravity: |lambda| = $largest" >&2
+        cat "$out/surface_$source.txt" >&2
         exit 1
     }
 done

@@ -105,7 +105,10 @@ class Solver : public SolverBase
         , _ssor( c.cg_tolerance, c.cg_max_iterations, c.ssor_omega, c.ssor_blocks, c.cg_kernels )
         , _deflated( c.cg_tolerance, c.cg_max_iterations )
         , _shifting_stiffness( shiftingStiffness( c.dim, c.l0, c.shifting_radius ) )
+        , _source( sourceDensityConstants( c.weight, c.dim, c.l0, c.pressure_radius ) )
     {
+        if ( c.source_density_compatible )
+            _source_star = Kokkos::View<double*, memory>( "kmps::source_density_predicted", initial.size() );
         for ( int t : initial.type )
         {
             _fluid += t == Fluid;
@@ -162,9 +165,12 @@ class Solver : public SolverBase
         // x^k were done at the end of the last step, or by the constructor).
         timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space, dt ); } );
 
+        // Gravity at t^k (time.gravity_ramp: rising over its first seconds), for every stage of the step.
+        const Vec3 gravity = gravityAt( _time );
+
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         timed( space, StageTimes::Prediction, [&] {
-            predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluid );
+            predict( space, _op_velocity, c.viscosity, gravity, dt, _s, _list_velocity, _lap_u, fluid );
             // The pressure list holds every pair a collision can involve (its radius is the larger), in a sixth
             // of the velocity list's candidates in 3D.
             const double distance = c.collision_distance * c.l0, wall = c.wall_collision_distance * c.l0;
@@ -182,6 +188,9 @@ class Solver : public SolverBase
                     Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::pair_weights" ),
                     _list_pressure.neighbors.extent( 0 ) );
             numberDensity( space, _op_pressure, _s.x, _list_pressure, _n_star, pressure_rows, _pair_weights );
+            if ( c.source_density_compatible )
+                sourceNumberDensity( space, _op_pressure, _s.x, _list_pressure, _source_star, pressure_rows,
+                                     _pair_weights );
         } );
 
         // 3. The pressure Poisson equation with the source of Eq. 7 (or the standard one), by scaled CG,
@@ -190,15 +199,20 @@ class Solver : public SolverBase
                                 c.wall_surface_distance * c.l0, c.surface_density_term };
         if ( c.laplacian_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
-                par.hydrostatic_gradient[a] = c.density * c.gravity[a];
+                par.hydrostatic_gradient[a] = c.density * gravity[a];
         if ( c.surface_pressure_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
-                par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
+                par.surface_head[a] = 0.5 * c.l0 * c.density * gravity[a];
+        if ( c.source_density_compatible )
+        {
+            par.source_n0 = _source.n0;
+            par.source_scale = _source.scale;
+        }
         const auto p = _s.p;
         const auto x_unknown = _p_unknowns;
         timed( space, StageTimes::Assembly, [&] {
             const auto& system = _ppe.assemble( space, _op_pressure, par, dt, _s.x, _s.type, _list_pressure, _n_star,
-                                                _s.density, _s.density_prev, n, _pair_weights );
+                                                _s.density, _s.density_prev, n, _pair_weights, _source_star );
             const auto particle_of = system.particle_of;
             Kokkos::parallel_for(
                 "kmps::ppe::warm_start", Kokkos::RangePolicy<ExecutionSpace>( space, 0, system.unknowns ),
@@ -250,7 +264,7 @@ class Solver : public SolverBase
             Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 };
             if ( c.repulsion_hydrostatic )
                 for ( int a = 0; a < c.dim; ++a )
-                    rho_g[a] = c.density * c.gravity[a];
+                    rho_g[a] = c.density * gravity[a];
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
                      c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all, rho_g );
             holdInsideTank( space, tankWalls( c ), _s, fluid );
@@ -570,7 +584,8 @@ class Solver : public SolverBase
         for ( const auto* l : { &_list_velocity, &_list_pressure } )
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) +
-             viewBytes( _du ) + viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights );
+             viewBytes( _du ) + viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights ) +
+             viewBytes( _source_star );
         b += _search_velocity.bytes() + _search_pressure.bytes() + _order_cells.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
     }
@@ -599,9 +614,25 @@ class Solver : public SolverBase
 
     // n^k at the current positions, at the pressure radius, for the rows that carry a pressure. (The members
     // below are public because nvcc refuses device lambdas in private member functions.)
+    // g at time t: time.gravity_ramp's (1 - cos(pi t / T)) / 2 of it while t < T, all of it after.
+    Vec3 gravityAt( const double t ) const
+    {
+        const double T = _case.gravity_ramp;
+        const double f = T > 0.0 && t < T ? 0.5 * ( 1.0 - std::cos( M_PI * t / T ) ) : 1.0;
+        Vec3 g = _case.gravity;
+        for ( auto& a : g )
+            a *= f;
+        return g;
+    }
+
+    // n^k for the next step's source: Eq. 4's n, or n~ with method.source_density = "compatible" (the particles'
+    // number_density then holds n~, in the frames too).
     void densityAtCurrentPositions( const ExecutionSpace& space )
     {
-        numberDensity( space, _op_pressure, _s.x, _list_pressure, _s.density, _fluid + _walls );
+        if ( _case.source_density_compatible )
+            sourceNumberDensity( space, _op_pressure, _s.x, _list_pressure, _s.density, _fluid + _walls );
+        else
+            numberDensity( space, _op_pressure, _s.x, _list_pressure, _s.density, _fluid + _walls );
     }
 
     // Stage 1: two Verlet lists with a skin, each rebuilt when some fluid particle has moved half the skin since it
@@ -787,6 +818,7 @@ class Solver : public SolverBase
     double _velocity_skin = 0.0; // [m] the skin the velocity list was last built with
     vector_view _lap_u, _grad_p, _du;
     Kokkos::View<double*, memory> _n_star, _p_unknowns, _pair_weights;
+    Kokkos::View<double*, memory> _source_star; // n~* (method.source_density = "compatible"; empty otherwise)
     PressureAssembly<ExecutionSpace, memory> _ppe;
     ScaledCG<ExecutionSpace, memory> _cg;
     SsorCG<ExecutionSpace, memory> _ssor;
@@ -794,6 +826,7 @@ class Solver : public SolverBase
     Kokkos::View<int*, memory> _cell_of_row; // the deflation's coarse cell of each PPE row
     std::unique_ptr<HyprePCG> _hypre;
     double _shifting_stiffness; // K0 of Shifting.hpp
+    SourceDensityConstants _source; // n~0 and the scale of method.source_density = "compatible"
     std::vector<std::int64_t> _probe_ids;
     double _time = 0.0;
     double _u_max = 0.0;

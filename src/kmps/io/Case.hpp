@@ -107,6 +107,12 @@ struct Case
     // with n the outward normal from the weights of n (-sum_j w_ij r_ij, every neighbor), instead of the paper's
     // p = 0: the Dirichlet value of its PPE neighbors' rows, and its pressure in the gradient.
     bool surface_pressure_hydrostatic = false;
+    // Not in the paper (false keeps it): method.source_density = "compatible" takes n*, n^k, n^{k-1} and n0 of the
+    // source (Eq. 7, or the standard one) with the weight w~(r) = integral_r^re w(s)/s ds instead of w (Weight.hpp),
+    // scaled so that a uniform compression of the lattice gives the same source: the source's response to the
+    // particles' positions is then the transpose of the gradient that moves them. The free-surface test, the
+    // Laplacian and the gradient keep Eq. 4's n and w.
+    bool source_density_compatible = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;
@@ -151,6 +157,10 @@ struct Case
     double courant = 0.2;
     double diffusion_number = 0.2;
     int max_steps = 0; // 0: no limit
+    // Not in the paper (0 keeps it): gravity rises from 0 to g as (1 - cos(pi t / T)) / 2 over the first T seconds,
+    // for a case that starts at rest (still water, sloshing): the first step is not the jolt of g switched on at
+    // once. Not for a dam break, whose column falls under g from t = 0.
+    double gravity_ramp = 0.0; // T [s]
 
     // [tank]: inner box from the origin to `tank_size`, open at the top (the last axis).
     Vec3 tank_size{ 0.0, 0.0, 0.0 };
