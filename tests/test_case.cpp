@@ -261,8 +261,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
         path, { "method.preset=stabilised", "method.pressure_radius=2.1", "method.gradient=corrected",
                 "method.repulsion=all", "method.wall_surface_distance=1.2", "method.surface_density_term=false",
                 "method.wall_clearance=0.25", "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
-                "method.surface_pressure=hydrostatic", "method.source_density=compatible",
-                "time.gravity_ramp=\"0.3 s\"" } );
+                "method.surface_pressure=hydrostatic", "method.source_density=compatible" } );
     EXPECT_EQ( mixed.pressure_radius, 2.1 );
     EXPECT_EQ( mixed.shifting_radius, 2.1 );
     EXPECT_FALSE( mixed.shifting_surface_tangential );
@@ -276,8 +275,6 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( stabilised.surface_pressure_hydrostatic );
     EXPECT_TRUE( mixed.source_density_compatible );
     EXPECT_FALSE( stabilised.source_density_compatible );
-    EXPECT_EQ( mixed.gravity_ramp, 0.3 );
-    EXPECT_EQ( stabilised.gravity_ramp, 0.0 );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
     EXPECT_EQ( mixed.wall_clearance, 0.25 );
@@ -302,7 +299,6 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.laplacian=corrected", "unknown Laplacian 'corrected'" },
                                         std::pair{ "method.surface_pressure=ambient", "unknown choice 'ambient'" },
                                         std::pair{ "method.source_density=smooth", "unknown choice 'smooth'" },
-                                        std::pair{ "time.gravity_ramp=\"-1 s\"", "must not be negative" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
                                         std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {

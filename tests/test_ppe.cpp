@@ -250,8 +250,8 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
 // so that only the Laplacian is tested. Rows beside a free-surface particle above the top row (a wall particle
 // above the water: p = 0 where the linear field is negative) are left out. With the surface pressure
 // (method.surface_pressure = "hydrostatic") the top row's particles carry rho g l0/2 (the half spacing of water
-// above their centres; those at the side walls, whose normal leans, less) and the field p = rho g (y_top + l0/2 -
-// y) solves the rows that see no corner particle.
+// above their centres; at the side walls too, whose walls above the water lean the normal of the weights: the
+// normal has no component into a side wall) and the field p = rho g (y_top + l0/2 - y) solves the rows too.
 TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
 {
     using exec = TypeParam;
@@ -326,8 +326,8 @@ TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
                     {
                         ++top_row;
                         EXPECT_NEAR( h.x[3 * i + up], y_top, 1e-12 ) << dim << "D: only the top row is on the surface";
-                        EXPECT_GT( surface_p[i], 0.0 );
-                        EXPECT_LT( surface_p[i], 0.5 * rho_g_l0 * ( 1.0 + 1e-12 ) );
+                        EXPECT_NEAR( surface_p[i], 0.5 * rho_g_l0, 1e-12 * rho_g_l0 )
+                            << dim << "D: the top row carries the half spacing, at the side walls too";
                     }
                     else
                         EXPECT_EQ( surface_p[i], 0.0 );

@@ -111,25 +111,20 @@ TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
     }
 }
 
-// Still water (README, Still water): the surface scheme with the hydrostatic options, the fluid's RMS speed over
-// 0.5-1 s. With the compatible source density (the PPE's response to the positions the transpose of the
-// gradient) and gravity ramped over 0.3 s it stays below 1.5 mm/s (1.0 measured); without them it is above
-// 6 mm/s (13.1; each alone 2.5 and 3.8).
-TYPED_TEST( Runs, CompatibleSourceAndGravityRampKeepStillWaterStill )
+// Still water (README, Still water): the still-water scheme (the stabilised preset with the corrected gradient,
+// beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 and the three hydrostatic options), the fluid's
+// RMS speed over 0.5-1 s. With the compatible source density (the PPE's response to the positions the transpose
+// of the gradient) it stays below 2 mm/s (1.1 measured); with the paper's source of n it is above 6 mm/s (27.7).
+TYPED_TEST( Runs, CompatibleSourceDensityKeepsStillWaterStill )
 {
     const std::vector<std::string> scheme = {
-        "method.preset=stabilised",          "method.gradient=corrected",         "method.surface_threshold=0.9",
-        "method.wall_surface_distance=1.2",  "method.surface_density_term=false", "method.repulsion=all",
-        "method.shifting_radius=2",          "method.shifting_surface=tangential", "method.laplacian=hydrostatic",
+        "method.preset=stabilised",        "method.gradient=corrected",              "method.surface_threshold=0.9",
+        "method.repulsion=all",            "method.shifting_radius=2",               "method.laplacian=hydrostatic",
         "method.repulsion_reference=hydrostatic", "method.surface_pressure=hydrostatic" };
-    for ( const bool still : { true, false } )
+    for ( const bool compatible : { true, false } )
     {
         auto sets = scheme;
-        if ( still )
-        {
-            sets.push_back( "method.source_density=compatible" );
-            sets.push_back( "time.gravity_ramp=\"0.3 s\"" );
-        }
+        sets.push_back( std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) );
         const Case c = caseFile( "still_water_2d.toml", sets );
         auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
         double sum = 0.0;
@@ -153,8 +148,8 @@ TYPED_TEST( Runs, CompatibleSourceAndGravityRampKeepStillWaterStill )
             ++frames;
         }
         const double rms = sum / frames;
-        if ( still )
-            EXPECT_LT( rms, 1.5e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
+        if ( compatible )
+            EXPECT_LT( rms, 2.0e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
         else
             EXPECT_GT( rms, 6.0e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
     }

@@ -211,12 +211,28 @@ class PressureAssembly
                     double value = 0.0;
                     if ( i < rows && type( i ) == Fluid && row_of( i ) < 0 )
                     {
-                        double d[3] = { 0.0, 0.0, 0.0 }; // sum_j w_ij r_ij over every neighbor within re
+                        // d = sum_j w_ij r_ij over every neighbor within re, m the same over the wall and dummy
+                        // particles alone
+                        double d[3] = { 0.0, 0.0, 0.0 }, m[3] = { 0.0, 0.0, 0.0 };
                         forEachRowWeight( stored_weights, weights, weight_kind, radius, dims, offsets, neighbors, x, i,
                                           [&]( const int j, const double w ) {
+                                              const bool solid = type( j ) != Fluid;
                                               for ( int a = 0; a < 3; ++a )
-                                                  d[a] += w * ( x( j, a ) - x( i, a ) );
+                                              {
+                                                  const double r = w * ( x( j, a ) - x( i, a ) );
+                                                  d[a] += r;
+                                                  m[a] += solid ? r : 0.0;
+                                              }
                                           } );
+                        // Beside a side wall of the tank (m along one of the horizontal axes, the tank's last axis
+                        // being the vertical) the water meets the wall at a right angle: the normal has no
+                        // component into it. (The wall above the water leans the normal of the weights away from
+                        // the wall: 22 degrees at the contact line of a lattice, 2D, 2.5 l0.) A floor alone leaves
+                        // m roundoff across the vertical; a side wall, one of m's own size.
+                        const double m2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+                        for ( int a = 0; a < dims - 1; ++a )
+                            if ( m[a] * m[a] > 1.0e-12 * m2 )
+                                d[a] = 0.0;
                         const double norm = math::sqrt( d[0] * d[0] + d[1] * d[1] + d[2] * d[2] );
                         // The outward normal is -d / |d|: p = max(0, -head.n) = max(0, head.d / |d|).
                         const double along = norm > 0.0 ? ( head[0] * d[0] + head[1] * d[1] + head[2] * d[2] ) / norm : 0.0;

@@ -165,12 +165,9 @@ class Solver : public SolverBase
         // x^k were done at the end of the last step, or by the constructor).
         timed( space, StageTimes::Neighbors, [&] { updateVelocityList( space, dt ); } );
 
-        // Gravity at t^k (time.gravity_ramp: rising over its first seconds), for every stage of the step.
-        const Vec3 gravity = gravityAt( _time );
-
         // 5a. Explicit prediction: viscosity (Eq. 6) and gravity, then collisions.
         timed( space, StageTimes::Prediction, [&] {
-            predict( space, _op_velocity, c.viscosity, gravity, dt, _s, _list_velocity, _lap_u, fluid );
+            predict( space, _op_velocity, c.viscosity, c.gravity, dt, _s, _list_velocity, _lap_u, fluid );
             // The pressure list holds every pair a collision can involve (its radius is the larger), in a sixth
             // of the velocity list's candidates in 3D.
             const double distance = c.collision_distance * c.l0, wall = c.wall_collision_distance * c.l0;
@@ -199,10 +196,10 @@ class Solver : public SolverBase
                                 c.wall_surface_distance * c.l0, c.surface_density_term };
         if ( c.laplacian_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
-                par.hydrostatic_gradient[a] = c.density * gravity[a];
+                par.hydrostatic_gradient[a] = c.density * c.gravity[a];
         if ( c.surface_pressure_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
-                par.surface_head[a] = 0.5 * c.l0 * c.density * gravity[a];
+                par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
         if ( c.source_density_compatible )
         {
             par.source_n0 = _source.n0;
@@ -264,7 +261,7 @@ class Solver : public SolverBase
             Kokkos::Array<double, 3> rho_g = { 0.0, 0.0, 0.0 };
             if ( c.repulsion_hydrostatic )
                 for ( int a = 0; a < c.dim; ++a )
-                    rho_g[a] = c.density * gravity[a];
+                    rho_g[a] = c.density * c.gravity[a];
             correct( space, _op_pressure, c.density, dt, _s, _list_pressure, _grad_p, fluid,
                      c.gradient == GradientKind::Corrected, row_of, _pair_weights, c.repulsion_from_all, rho_g );
             holdInsideTank( space, tankWalls( c ), _s, fluid );
@@ -614,17 +611,6 @@ class Solver : public SolverBase
 
     // n^k at the current positions, at the pressure radius, for the rows that carry a pressure. (The members
     // below are public because nvcc refuses device lambdas in private member functions.)
-    // g at time t: time.gravity_ramp's (1 - cos(pi t / T)) / 2 of it while t < T, all of it after.
-    Vec3 gravityAt( const double t ) const
-    {
-        const double T = _case.gravity_ramp;
-        const double f = T > 0.0 && t < T ? 0.5 * ( 1.0 - std::cos( M_PI * t / T ) ) : 1.0;
-        Vec3 g = _case.gravity;
-        for ( auto& a : g )
-            a *= f;
-        return g;
-    }
-
     // n^k for the next step's source: Eq. 4's n, or n~ with method.source_density = "compatible" (the particles'
     // number_density then holds n~, in the frames too).
     void densityAtCurrentPositions( const ExecutionSpace& space )

@@ -682,7 +682,6 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.courant = in.number( "time.courant", c.courant );
     c.diffusion_number = in.number( "time.diffusion_number", c.diffusion_number );
     c.max_steps = in.integer( "time.max_steps", c.max_steps );
-    c.gravity_ramp = in.quantity( "time.gravity_ramp", time_units, "time", 0.0 );
 
     c.tank_size = in.vector( "tank.size", dim, length_units, "length", std::nullopt );
     c.wall_layers = in.integer( "tank.wall_layers", c.wall_layers );
@@ -771,8 +770,6 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         positive( "time.dt_max", c.dt_max, "s" );
     if ( in.has( "time.dt_max" ) && !( c.dt_min >= 0.0 && c.dt_min < c.dt_max ) )
         in.error( "time.dt_min", "must be at least 0 s and below time.dt_max" );
-    if ( !( c.gravity_ramp >= 0.0 ) )
-        in.error( "time.gravity_ramp", "must not be negative (0 s: gravity from the start)" );
     if ( c.max_unconverged_steps < 1 )
         in.error( "solver.max_unconverged_steps", "must be at least 1" );
     if ( in.has( "output.interval" ) )
@@ -1213,8 +1210,7 @@ std::string resolvedCaseToml( const Case& c )
                                    { "dt_min", withUnit( c.dt_min, "s" ) },
                                    { "courant", c.courant },
                                    { "diffusion_number", c.diffusion_number },
-                                   { "max_steps", c.max_steps },
-                                   { "gravity_ramp", withUnit( c.gravity_ramp, "s" ) } } );
+                                   { "max_steps", c.max_steps } } );
     t.insert( "tank", toml::table{ { "size", vec( c.tank_size, "m" ) },
                                    { "wall_layers", c.wall_layers },
                                    { "dummy_layers", c.dummy_layers },

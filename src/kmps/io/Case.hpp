@@ -157,10 +157,6 @@ struct Case
     double courant = 0.2;
     double diffusion_number = 0.2;
     int max_steps = 0; // 0: no limit
-    // Not in the paper (0 keeps it): gravity rises from 0 to g as (1 - cos(pi t / T)) / 2 over the first T seconds,
-    // for a case that starts at rest (still water, sloshing): the first step is not the jolt of g switched on at
-    // once. Not for a dam break, whose column falls under g from t = 0.
-    double gravity_ramp = 0.0; // T [s]
 
     // [tank]: inner box from the origin to `tank_size`, open at the top (the last axis).
     Vec3 tank_size{ 0.0, 0.0, 0.0 };

@@ -515,8 +515,6 @@ class DistributedSolver : public SolverBase
             refuse( "method.surface_pressure = \"hydrostatic\"" );
         if ( c.source_density_compatible )
             refuse( "method.source_density = \"compatible\"" );
-        if ( c.gravity_ramp > 0.0 )
-            refuse( "time.gravity_ramp" );
         if ( c.pressure_solver == PressureSolver::SsorPcg )
             refuse( "solver.method = \"ssor-pcg\"" );
         if ( c.pressure_solver == PressureSolver::AmgPcg && !hypreMissing().empty() )
