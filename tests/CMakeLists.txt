@@ -60,7 +60,7 @@ add_test(NAME validation_front_stabilised
          COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
 add_test(NAME validation_still_water
          COMMAND ${validate} stillwater --out ${validation_out}/still_water --min-gain 1.5 --max-bottom-sd 0.03
-         --max-surface-early 0.02)
+         --max-surface-early 0.02 --max-still 0.005 --max-still-bottom 0.005)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
 set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d validation_front_stabilised

@@ -5,6 +5,7 @@
     validate.py oscillation --kmps BIN --out DIR [--min-ratio F] probe pressure smoothness per scheme
     validate.py hydrostatic --kmps BIN --out DIR [--max-error F] still water, 2D (and 3D with --3d)
     validate.py stillwater  --kmps BIN --out DIR [--min-gain G] [--max-bottom-sd F] [--max-surface-early V]
+                            [--max-still V [--max-still-bottom F]]
                                                                  2D still water to t = 2 s, paper vs stabilised
     validate.py volume      RUN_DIR                              number density and fluid count drift
     validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
@@ -59,7 +60,8 @@ STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
           "surface": "stabilised + corrected + surface options",
-          "hydrostatic": "surface options + shifting options + hydrostatic options"}
+          "hydrostatic": "surface options + shifting options + hydrostatic options",
+          "still": "still-water scheme (compatible source density)"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):
@@ -271,9 +273,17 @@ def still_water_series(run, depth, l0, vertical):
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
                          "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
                          "method.surface_pressure=hydrostatic"]
+# The nineteenth landing's still-water scheme (README, Still water): the stabilised preset with the corrected
+# gradient, beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 (surface particles not shifted), the
+# three hydrostatic options (the surface pressure's normal now with no component into a side wall) and the
+# source's number density compatible with the gradient.
+STILL = ["method.preset=stabilised", "method.gradient=corrected", "method.surface_threshold=0.9",
+         "method.repulsion=all", "method.shifting_radius=2", "method.laplacian=hydrostatic",
+         "method.repulsion_reference=hydrostatic", "method.surface_pressure=hydrostatic",
+         "method.source_density=compatible"]
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
-                 "surface": SURFACE, "hydrostatic": HYDROSTATIC}
+                 "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still": STILL}
 
 
 def cmd_stillwater(args):
@@ -282,7 +292,9 @@ def cmd_stillwater(args):
     hydrostatic options; --min-gain: the paper's final RMS speed
     over the stabilised one at least this; --max-bottom-sd: the stabilised bottom error's sd over the frames
     t >= 0.5 s at most this; --max-surface-early: the surface scheme's mean RMS speed over 0.5-1 s at most this
-    [m/s] (before the instability that starts at the walls has grown)."""
+    [m/s] (before the instability that starts at the walls has grown); --max-still: the still-water scheme's RMS
+    speed at 2 s and its mean over 1.5-2 s at most this [m/s], and --max-still-bottom: its bottom error's mean and
+    sd over t >= 0.5 s within this."""
     series = {}
     for name, sets in STILL_SCHEMES.items():
         run = run_kmps(args.kmps, os.path.join(CASES, "still_water_2d.toml"),
@@ -310,6 +322,17 @@ def cmd_stillwater(args):
         print(f"FAIL: the surface scheme's RMS speed over 0.5-1 s {1000 * early:.1f} mm/s above"
               f" {1000 * args.max_surface_early:.0f} mm/s")
         ok = False
+    r = series["still"]
+    last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+    if args.max_still is not None and max(r[-1, 1], last) > args.max_still:
+        print(f"FAIL: the still-water scheme's RMS speed at 2 s {1000 * r[-1, 1]:.1f} mm/s or over 1.5-2 s"
+              f" {1000 * last:.1f} mm/s above {1000 * args.max_still:.0f} mm/s")
+        ok = False
+    late = r[r[:, 0] >= 0.5 - 1e-9]
+    if args.max_still_bottom is not None and max(abs(late[:, 2].mean()), late[:, 2].std()) > args.max_still_bottom:
+        print(f"FAIL: the still-water scheme's bottom error {100 * late[:, 2].mean():+.2f} % sd"
+              f" {100 * late[:, 2].std():.2f} % beyond {100 * args.max_still_bottom:.1f} %")
+        ok = False
     sd = series["stabilised"][series["stabilised"][:, 0] >= 0.5 - 1e-9, 2].std()
     if args.max_bottom_sd is not None and sd > args.max_bottom_sd:
         print(f"FAIL: the stabilised bottom pressure's sd over frames {100 * sd:.2f} % above {100 * args.max_bottom_sd} %")
@@ -328,15 +351,17 @@ def plot_still_water(series, path):
         axes[0].plot(r[:, 0], 1000 * r[:, 1], label=LABELS.get(name, "paper (log + Eq. 7)"))
         axes[1].plot(r[:, 0], 100 * r[:, 2], label=LABELS.get(name, "paper (log + Eq. 7)"))
     axes[0].axhline(10, color="k", ls=":", lw=0.8, label="goal 10 mm/s")
+    axes[0].set_yscale("log")
     axes[0].set_ylabel("RMS fluid speed [mm/s]")
     axes[1].set_ylabel("bottom pressure error [%]")
     axes[1].set_ylim(-60, 60)
     for ax in axes:
         ax.set_xlabel("t [s]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8)
     fig.suptitle("2D still water, H = 0.3 m, l0 = 0.012 m")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     fig.savefig(path, dpi=100)
 
 
@@ -472,6 +497,8 @@ def main():
     ap.add_argument("--min-ratio-stabilised", type=float, default=None)
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)
+    ap.add_argument("--max-still", type=float, default=None)
+    ap.add_argument("--max-still-bottom", type=float, default=None)
     ap.add_argument("--max-bottom-sd", type=float, default=None)
     ap.add_argument("--3d", dest="three_d", action="store_true")
     args = ap.parse_args()
