@@ -275,6 +275,29 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( stabilised.surface_pressure_hydrostatic );
     EXPECT_TRUE( mixed.source_density_compatible );
     EXPECT_FALSE( stabilised.source_density_compatible );
+    // The still-water preset: the stabilised one with the options that keep a tank at rest (on a case that does
+    // not set beta_s itself: the dam break's file gives the paper's 0.97, which wins over the preset).
+    const std::string still_path = cases + "/still_water_2d.toml";
+    const auto still = kmps::readCase( still_path, { "method.preset=still_water" } );
+    EXPECT_EQ( kmps::readCase( path, { "method.preset=still_water" } ).surface_threshold, 0.97 );
+    EXPECT_EQ( still.pressure_radius, 2.5 );
+    EXPECT_EQ( still.shifting, 0.03 );
+    EXPECT_EQ( still.shifting_radius, 2.0 );
+    EXPECT_FALSE( still.shifting_surface_tangential );
+    EXPECT_EQ( still.surface_threshold, 0.9 );
+    EXPECT_EQ( still.gradient, kmps::GradientKind::Corrected );
+    EXPECT_TRUE( still.repulsion_from_all );
+    EXPECT_TRUE( still.laplacian_hydrostatic );
+    EXPECT_TRUE( still.repulsion_hydrostatic );
+    EXPECT_TRUE( still.surface_pressure_hydrostatic );
+    EXPECT_TRUE( still.source_density_compatible );
+    EXPECT_EQ( still.wall_surface_distance, 0.0 );
+    EXPECT_TRUE( still.surface_density_term );
+    EXPECT_EQ( still.beta, stabilised.beta );
+    EXPECT_FALSE( kmps::readCase( still_path, { "method.preset=still_water", "method.source_density=standard" } )
+                      .source_density_compatible );
+    const std::string still_toml = kmps::resolvedCaseToml( still );
+    EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( still_toml, "resolved" ) ), still_toml );
     EXPECT_EQ( mixed.wall_surface_distance, 1.2 );
     EXPECT_FALSE( mixed.surface_density_term );
     EXPECT_EQ( mixed.wall_clearance, 0.25 );

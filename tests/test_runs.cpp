@@ -111,20 +111,18 @@ TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
     }
 }
 
-// Still water (README, Still water): the still-water scheme (the stabilised preset with the corrected gradient,
-// beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 and the three hydrostatic options), the fluid's
-// RMS speed over 0.5-1 s. With the compatible source density (the PPE's response to the positions the transpose
-// of the gradient) it stays below 2 mm/s (1.1 measured); with the paper's source of n it is above 6 mm/s (27.7).
+// Still water (README, Still water): method.preset = "still_water" (the stabilised preset with the corrected
+// gradient, beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0, the three hydrostatic options and
+// the compatible source density), the fluid's RMS speed over 0.5-1 s: below 2 mm/s (1.1 measured); with the
+// paper's source of n instead (the PPE's response to the positions not the transpose of the gradient) above
+// 6 mm/s (27.7).
 TYPED_TEST( Runs, CompatibleSourceDensityKeepsStillWaterStill )
 {
-    const std::vector<std::string> scheme = {
-        "method.preset=stabilised",        "method.gradient=corrected",              "method.surface_threshold=0.9",
-        "method.repulsion=all",            "method.shifting_radius=2",               "method.laplacian=hydrostatic",
-        "method.repulsion_reference=hydrostatic", "method.surface_pressure=hydrostatic" };
     for ( const bool compatible : { true, false } )
     {
-        auto sets = scheme;
-        sets.push_back( std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) );
+        const std::vector<std::string> sets = {
+            "method.preset=still_water",
+            std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) };
         const Case c = caseFile( "still_water_2d.toml", sets );
         auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
         double sum = 0.0;

@@ -273,14 +273,11 @@ def still_water_series(run, depth, l0, vertical):
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
                          "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
                          "method.surface_pressure=hydrostatic"]
-# The nineteenth landing's still-water scheme (README, Still water): the stabilised preset with the corrected
+# The nineteenth landing's still-water preset (README, Still water): the stabilised preset with the corrected
 # gradient, beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 (surface particles not shifted), the
 # three hydrostatic options (the surface pressure's normal now with no component into a side wall) and the
 # source's number density compatible with the gradient.
-STILL = ["method.preset=stabilised", "method.gradient=corrected", "method.surface_threshold=0.9",
-         "method.repulsion=all", "method.shifting_radius=2", "method.laplacian=hydrostatic",
-         "method.repulsion_reference=hydrostatic", "method.surface_pressure=hydrostatic",
-         "method.source_density=compatible"]
+STILL = ["method.preset=still_water"]
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
                  "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still": STILL}

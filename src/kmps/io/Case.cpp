@@ -564,14 +564,20 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.gravity = in.vector( "fluid.gravity", dim, acceleration_units, "acceleration", std::nullopt );
 
     c.preset = in.string( "method.preset", c.preset );
-    if ( c.preset == "stabilised" )
+    const bool still = c.preset == "still_water";
+    if ( c.preset == "stabilised" || still )
     {
         c.pressure_radius = 2.5;
         c.shifting = 0.03;
     }
     else if ( c.preset != "paper" )
-        in.error( "method.preset", "unknown preset '" + c.preset + "' (use paper or stabilised)" );
-    const std::string gradient = in.string( "method.gradient", std::string( "standard" ) );
+        in.error( "method.preset", "unknown preset '" + c.preset + "' (use paper, stabilised or still_water)" );
+    if ( still )
+    {
+        c.surface_threshold = 0.9;
+        c.shifting_radius = 2.0;
+    }
+    const std::string gradient = in.string( "method.gradient", std::string( still ? "corrected" : "standard" ) );
     if ( gradient == "standard" )
         c.gradient = GradientKind::Standard;
     else if ( gradient == "corrected" )
@@ -597,27 +603,30 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.surface_threshold = in.number( "method.surface_threshold", c.surface_threshold );
     c.wall_surface_distance = in.number( "method.wall_surface_distance", c.wall_surface_distance );
     c.surface_density_term = in.boolean( "method.surface_density_term", c.surface_density_term );
-    const std::string repulsion = in.string( "method.repulsion", std::string( "carriers" ) );
+    const std::string repulsion = in.string( "method.repulsion", std::string( still ? "all" : "carriers" ) );
     if ( repulsion == "carriers" || repulsion == "all" )
         c.repulsion_from_all = repulsion == "all";
     else
         in.error( "method.repulsion", "unknown repulsion '" + repulsion + "' (use carriers or all)" );
-    const std::string reference = in.string( "method.repulsion_reference", std::string( "minimum" ) );
+    const std::string reference =
+        in.string( "method.repulsion_reference", std::string( still ? "hydrostatic" : "minimum" ) );
     if ( reference == "minimum" || reference == "hydrostatic" )
         c.repulsion_hydrostatic = reference == "hydrostatic";
     else
         in.error( "method.repulsion_reference", "unknown reference '" + reference + "' (use minimum or hydrostatic)" );
-    const std::string surface_pressure = in.string( "method.surface_pressure", std::string( "zero" ) );
+    const std::string surface_pressure =
+        in.string( "method.surface_pressure", std::string( still ? "hydrostatic" : "zero" ) );
     if ( surface_pressure == "zero" || surface_pressure == "hydrostatic" )
         c.surface_pressure_hydrostatic = surface_pressure == "hydrostatic";
     else
         in.error( "method.surface_pressure", "unknown choice '" + surface_pressure + "' (use zero or hydrostatic)" );
-    const std::string laplacian = in.string( "method.laplacian", std::string( "standard" ) );
+    const std::string laplacian = in.string( "method.laplacian", std::string( still ? "hydrostatic" : "standard" ) );
     if ( laplacian == "standard" || laplacian == "hydrostatic" )
         c.laplacian_hydrostatic = laplacian == "hydrostatic";
     else
         in.error( "method.laplacian", "unknown Laplacian '" + laplacian + "' (use standard or hydrostatic)" );
-    const std::string source_density = in.string( "method.source_density", std::string( "standard" ) );
+    const std::string source_density =
+        in.string( "method.source_density", std::string( still ? "compatible" : "standard" ) );
     if ( source_density == "standard" || source_density == "compatible" )
         c.source_density_compatible = source_density == "compatible";
     else

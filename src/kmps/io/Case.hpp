@@ -73,7 +73,10 @@ struct Case
 
     // [method]. `preset` sets the defaults of the keys below: "paper" is Kakuda et al. as written; "stabilised"
     // (not in the paper) is the paper's weight and Eq. 7 with pressure_radius = 2.5 and shifting = 0.03, chosen
-    // from still water (README, Validation). A key given in the case overrides its preset.
+    // from still water (README, Validation); "still_water" (not in the paper) is "stabilised" with the corrected
+    // gradient, surface_threshold = 0.9, the repulsion over every neighbor, shifting_radius = 2, the three
+    // hydrostatic options and the compatible source density: a tank at rest stays at rest (README, Still water).
+    // A key given in the case overrides its preset.
     std::string preset = "paper";
     GradientKind gradient = GradientKind::Standard;
     WeightKind weight = WeightKind::Logarithmic;
