@@ -14,16 +14,14 @@ struct LatticeConstants
     double lambda; // Eq. 6: sum_j |r_j|^2 w(|r_j|) / sum_j w(|r_j|)  [m^2]
 };
 
-// re is given in units of l0 (the case file's radii are), so that lattice points on the circle r = re are
-// excluded exactly, as the strict r < re of the weight asks.
-inline LatticeConstants latticeConstants( const WeightKind kind, const int dim, const double l0,
-                                          const double re_over_l0 )
+// f(q) for the distance q (in l0) of each site of the lattice (square in 2D, cubic in 3D) from the origin with
+// 0 < q < re_over_l0. re is given in units of l0 (the case file's radii are), so that lattice points on the circle
+// r = re are excluded exactly, as the strict r < re of the weight asks.
+template <class F>
+inline void forEachLatticeDistance( const int dim, const double re_over_l0, F&& f )
 {
     const int m = static_cast<int>( std::ceil( re_over_l0 ) );
     const int mz = dim == 3 ? m : 0;
-    const double re = re_over_l0 * l0;
-    double n0 = 0.0;
-    double r2w = 0.0;
     for ( int k = -mz; k <= mz; ++k )
         for ( int j = -m; j <= m; ++j )
             for ( int i = -m; i <= m; ++i )
@@ -31,11 +29,22 @@ inline LatticeConstants latticeConstants( const WeightKind kind, const int dim, 
                 const double q2 = double( i * i + j * j + k * k );
                 if ( q2 == 0.0 || q2 >= re_over_l0 * re_over_l0 )
                     continue;
-                const double r = std::sqrt( q2 ) * l0;
-                const double w = weight( kind, r, re );
-                n0 += w;
-                r2w += r * r * w;
+                f( std::sqrt( q2 ) );
             }
+}
+
+inline LatticeConstants latticeConstants( const WeightKind kind, const int dim, const double l0,
+                                          const double re_over_l0 )
+{
+    const double re = re_over_l0 * l0;
+    double n0 = 0.0;
+    double r2w = 0.0;
+    forEachLatticeDistance( dim, re_over_l0, [&]( const double q ) {
+        const double r = q * l0;
+        const double w = weight( kind, r, re );
+        n0 += w;
+        r2w += r * r * w;
+    } );
     return { n0, r2w / n0 };
 }
 
@@ -51,22 +60,14 @@ struct SourceDensityConstants
 inline SourceDensityConstants sourceDensityConstants( const WeightKind kind, const int dim, const double l0,
                                                       const double re_over_l0 )
 {
-    const int m = static_cast<int>( std::ceil( re_over_l0 ) );
-    const int mz = dim == 3 ? m : 0;
     const double re = re_over_l0 * l0;
     double n0 = 0.0, n0_source = 0.0, slope = 0.0;
-    for ( int k = -mz; k <= mz; ++k )
-        for ( int j = -m; j <= m; ++j )
-            for ( int i = -m; i <= m; ++i )
-            {
-                const double q2 = double( i * i + j * j + k * k );
-                if ( q2 == 0.0 || q2 >= re_over_l0 * re_over_l0 )
-                    continue;
-                const double r = std::sqrt( q2 ) * l0;
-                n0 += weight( kind, r, re );
-                n0_source += sourceWeight( kind, r, re );
-                slope -= weightSlope( kind, r, re );
-            }
+    forEachLatticeDistance( dim, re_over_l0, [&]( const double q ) {
+        const double r = q * l0;
+        n0 += weight( kind, r, re );
+        n0_source += sourceWeight( kind, r, re );
+        slope -= weightSlope( kind, r, re );
+    } );
     return { n0_source, slope * n0_source / ( n0 * n0 ) };
 }
 
