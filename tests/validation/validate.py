@@ -54,14 +54,21 @@ SCHEMES = {
 # every neighbor.
 SURFACE = ["method.preset=stabilised", "method.gradient=corrected", "method.surface_threshold=0.9",
            "method.wall_surface_distance=1.2", "method.surface_density_term=false", "method.repulsion=all"]
-# kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle shifting) and that
-# scheme, compared beside the paper's three.
-STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE}
+# The nineteenth landing's still-water preset (README, Still water): the stabilised preset with the corrected
+# gradient, beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 (surface particles not shifted), the
+# three hydrostatic options (the surface pressure's normal now with no component into a side wall) and the
+# source's number density compatible with the gradient.
+STILL = ["method.preset=still_water"]
+# kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle shifting), the surface
+# scheme and the still-water preset, compared beside the paper's three.
+STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE,
+              # (dam_break_2d.toml sets the paper's beta_s = 0.97, which would win over the preset's)
+              "still": STILL + ["method.surface_threshold=0.9"]}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
           "surface": "stabilised + corrected + surface options",
           "hydrostatic": "surface options + shifting options + hydrostatic options",
-          "still": "still-water scheme (compatible source density)"}
+          "still": "still-water preset (compatible source density)"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):
@@ -273,11 +280,6 @@ def still_water_series(run, depth, l0, vertical):
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
                          "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
                          "method.surface_pressure=hydrostatic"]
-# The nineteenth landing's still-water preset (README, Still water): the stabilised preset with the corrected
-# gradient, beta_s = 0.9, the repulsion over every neighbor, shifting at 2 l0 (surface particles not shifted), the
-# three hydrostatic options (the surface pressure's normal now with no component into a side wall) and the
-# source's number density compatible with the gradient.
-STILL = ["method.preset=still_water"]
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
                  "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still": STILL}
