@@ -8,6 +8,7 @@
 
 #include "Harness.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -28,6 +29,24 @@ int countFluid( const HostParticles& h )
     for ( int t : h.type )
         n += t == Fluid;
     return n;
+}
+
+// The mean of f(snapshot) over frames every 0.05 s from t = `from` to `to`, the solver stepped there.
+template <class F>
+double meanOverFrames( SolverBase& solver, const double from, const double to, F&& f )
+{
+    double sum = 0.0;
+    int frames = 0;
+    for ( int frame = 1; 0.05 * frame <= to + 1e-9; ++frame )
+    {
+        while ( solver.time() < 0.05 * frame - 1e-9 )
+            solver.step();
+        if ( 0.05 * frame < from - 1e-9 )
+            continue;
+        sum += f( solver.snapshot() );
+        ++frames;
+    }
+    return sum / frames;
 }
 } // namespace
 
@@ -81,15 +100,8 @@ TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
         const Case c = caseFile( "still_water_2d.toml", sets );
         auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
         const double rho_g = c.density * 9.81, H = 0.3;
-        double sum = 0.0;
-        int frames = 0;
-        for ( int frame = 1; frame <= 16; ++frame )
-        {
-            while ( solver->time() < 0.05 * frame - 1e-9 )
-                solver->step();
-            if ( frame < 6 )
-                continue; // from t = 0.3 s
-            const HostParticles s = solver->snapshot();
+        int fewest = 1 << 30; // the fewest fluid particles near the floor in a frame
+        const double error = meanOverFrames( *solver, 0.3, 0.8, [&]( const HostParticles& s ) {
             double p = 0.0, y = 0.0;
             int near = 0;
             for ( int i = 0; i < s.size(); ++i )
@@ -99,11 +111,10 @@ TYPED_TEST( Runs, SurfacePressurePutsTheFloorAtTheWatersDepth )
                     y += s.x[3 * i + 1];
                     ++near;
                 }
-            ASSERT_GT( near, 30 );
-            sum += p / ( rho_g * ( H * near - y ) ) - 1.0;
-            ++frames;
-        }
-        const double error = sum / frames;
+            fewest = std::min( fewest, near );
+            return near > 0 ? p / ( rho_g * ( H * near - y ) ) - 1.0 : 0.0;
+        } );
+        ASSERT_GT( fewest, 30 );
         if ( hydrostatic )
             EXPECT_LT( std::abs( error ), 0.005 ) << "bottom error " << 100 * error << " %";
         else
@@ -125,15 +136,7 @@ TYPED_TEST( Runs, CompatibleSourceDensityKeepsStillWaterStill )
             std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) };
         const Case c = caseFile( "still_water_2d.toml", sets );
         auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
-        double sum = 0.0;
-        int frames = 0;
-        for ( int frame = 1; frame <= 20; ++frame )
-        {
-            while ( solver->time() < 0.05 * frame - 1e-9 )
-                solver->step();
-            if ( frame < 10 )
-                continue; // from t = 0.5 s
-            const HostParticles s = solver->snapshot();
+        const double rms = meanOverFrames( *solver, 0.5, 1.0, []( const HostParticles& s ) {
             double u2 = 0.0;
             int fluid = 0;
             for ( int i = 0; i < s.size(); ++i )
@@ -142,10 +145,8 @@ TYPED_TEST( Runs, CompatibleSourceDensityKeepsStillWaterStill )
                     u2 += s.u[3 * i] * s.u[3 * i] + s.u[3 * i + 1] * s.u[3 * i + 1];
                     ++fluid;
                 }
-            sum += std::sqrt( u2 / fluid );
-            ++frames;
-        }
-        const double rms = sum / frames;
+            return std::sqrt( u2 / fluid );
+        } );
         if ( compatible )
             EXPECT_LT( rms, 2.0e-3 ) << "RMS speed over 0.5-1 s " << 1000 * rms << " mm/s";
         else

@@ -269,7 +269,9 @@ class PressureAssembly
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
         const bool compatible = par.source_n0 > 0.0;
-        const double source_n0 = compatible ? par.source_n0 : n0, source_scale = par.source_scale;
+        const double source_n0 = compatible ? par.source_n0 : n0;
+        // The compatible source's scale folded into its dt^2 (the paper's: dt itself, the same bits).
+        const double source_dt = compatible ? dt / math::sqrt( par.source_scale ) : dt;
         const auto n_source = compatible ? source_star : n_star;
         const bool stored = weights.extent( 0 ) > 0;
         const double rho_g[3] = { par.hydrostatic_gradient[0], par.hydrostatic_gradient[1],
@@ -308,11 +310,10 @@ class PressureAssembly
                                              } );
                 double diagonal = diag + diag_shift;
                 double rhs = source == SourceKind::Standard
-                                 ? standardSource( n_source( i ), source_n0, dt )
+                                 ? standardSource( n_source( i ), source_n0, source_dt )
                                  : improvedSource( n_source( i ), n_k( i ), n_prev( i ), source_n0, beta,
-                                                   surface_density_term || !surface_neighbor ? gamma : 0.0, dt );
-                if ( compatible )
-                    rhs *= source_scale;
+                                                   surface_density_term || !surface_neighbor ? gamma : 0.0,
+                                                   source_dt );
                 isolatedRow( diag, coef, n0, diagonal, rhs );
                 scratch_entries( diag_slot ) = r;
                 scratch_values( diag_slot ) = diagonal;

@@ -609,10 +609,9 @@ class Solver : public SolverBase
         return best;
     }
 
-    // n^k at the current positions, at the pressure radius, for the rows that carry a pressure. (The members
-    // below are public because nvcc refuses device lambdas in private member functions.)
-    // n^k for the next step's source: Eq. 4's n, or n~ with method.source_density = "compatible" (the particles'
-    // number_density then holds n~, in the frames too).
+    // n^k at the current positions, at the pressure radius, for the rows that carry a pressure: Eq. 4's n, or n~
+    // with method.source_density = "compatible" (the particles' number_density then holds n~, in the frames too).
+    // (The members below are public because nvcc refuses device lambdas in private member functions.)
     void densityAtCurrentPositions( const ExecutionSpace& space )
     {
         if ( _case.source_density_compatible )
