@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The lattice stiffness of a central repulsion (README, Still water: the eighteenth landing).
+"""The lattice stiffness of a central repulsion (tests/validation/HISTORY.md, Still water: the eighteenth landing).
 
 A particle i pushed by its neighbors j along r_hat_ij with a magnitude c f(r_ij), c = p_i - p_hat_i held fixed
 (the repulsion of Eq. 5 at rest), has on the square or cubic lattice of spacing 1 the stiffness matrix

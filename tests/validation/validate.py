@@ -314,7 +314,7 @@ def still_water_series(run, depth, l0, vertical):
     return np.array(rows[1:])  # frame 0 is the initial state (p = 0)
 
 
-# The eighteenth landing's options (README, Still water), on the surface scheme with the fifteenth landing's two
+# The eighteenth landing's options (tests/validation/HISTORY.md, Still water), on the surface scheme with the fifteenth landing's two
 # shifting options: a fluid at rest an exact solution of the step, the free surface's pressure at the water's.
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
                          "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
