@@ -30,19 +30,26 @@ endif()
 find_package(tomlplusplus REQUIRED)
 
 # CPU builds are for the machine they are built on: the particle sums vectorize their weights (the log weight's log
-# is most of a 3D step on x86-64 without AVX2). KMPS_ARCH_NATIVE=OFF gives a binary for any x86-64 (or aarch64) CPU.
-# CUDA builds leave the host flags to Kokkos' own Kokkos_ARCH_* choice.
-option(KMPS_ARCH_NATIVE "Compile for the CPU of this machine (-march=native) in CPU-only builds" ON)
+# is most of a 3D step on x86-64 without AVX2). KMPS_ARCH names another target for -march (x86-64-v4: any CPU with
+# AVX-512, x86-64-v3: AVX2; for a cluster's nodes built elsewhere); KMPS_ARCH_NATIVE=OFF gives a binary for any
+# x86-64 (or aarch64) CPU. CUDA builds leave the host flags to Kokkos' own Kokkos_ARCH_* choice.
+option(KMPS_ARCH_NATIVE "Compile for a CPU family (KMPS_ARCH, default this machine's) in CPU-only builds" ON)
+set(KMPS_ARCH "native" CACHE STRING "The -march of CPU-only builds: native, x86-64-v4, x86-64-v3, ...")
 if(KMPS_ARCH_NATIVE AND NOT Kokkos_ENABLE_CUDA)
   include(CheckCXXCompilerFlag)
-  check_cxx_compiler_flag(-march=native KMPS_HAVE_MARCH_NATIVE)
-  if(KMPS_HAVE_MARCH_NATIVE)
+  string(TOUPPER "KMPS_HAVE_MARCH_${KMPS_ARCH}" kmps_march_ok)
+  string(MAKE_C_IDENTIFIER "${kmps_march_ok}" kmps_march_ok)
+  check_cxx_compiler_flag(-march=${KMPS_ARCH} ${kmps_march_ok})
+  if(NOT ${kmps_march_ok} AND NOT KMPS_ARCH STREQUAL "native")
+    message(FATAL_ERROR "kmps: the compiler does not take -march=${KMPS_ARCH} (KMPS_ARCH)")
+  endif()
+  if(${kmps_march_ok})
     # Without contraction: a*b+c stays two roundings whether or not a loop is vectorized, so that the Serial and
     # OpenMP backends (and the vectorized and plain rows) agree to the bit. Without trapping math: the compiler may
     # compute a value a branch does not use (IEEE results unchanged; kmps sets no FP traps), which lets GCC 12
     # vectorize branchy loops with AVX2 (it did so for the log weight before the table log, Weight.hpp, was
     # written with AVX2 intrinsics).
-    add_compile_options(-march=native -ffp-contract=off -fno-trapping-math)
+    add_compile_options(-march=${KMPS_ARCH} -ffp-contract=off -fno-trapping-math)
   endif()
 endif()
 
