@@ -47,6 +47,8 @@ struct StageTimes
     double cg_iteration_seconds = 0.0; // inside the CG iterations alone
     double cg_setup_seconds = 0.0;     // preconditioner setup (AMG), inside the CG stage
     double cg_bytes = 0.0;             // bytes the iterations must move, summed
+    long cg_solves = 0;                // pressure solves (one a step)
+    double cg_unknowns = 0.0;          // their unknowns, summed
     long velocity_list_builds = 0, pressure_list_builds = 0;
     long velocity_list_builds_without_skin = 0; // of velocity_list_builds: at re itself (the skin would not pay)
     static const char* name( int stage )

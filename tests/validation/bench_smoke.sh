@@ -18,9 +18,13 @@ assert set(stages) == {"neighbor search", "number density", "PPE assembly", "CG"
                        "prediction", "reorder"}, stages
 for key in ("seconds_per_step", "particle_steps_per_second", "wall_seconds_per_simulated_second",
             "cg_iterations_per_step", "cg_bandwidth_bytes_per_second", "stream_triad_bytes_per_second",
+            "cg_unknowns_per_solve",
             "peak_host_bytes", "solver_bytes", "bytes_per_particle"):
     assert d[key] > 0, (key, d[key])
 assert d["steps"] == 2 and d["particles"] > d["fluid"] == 1458, d
+# One unknown a fluid particle off the free surface and a wetted wall particle: between the fluid's count (some
+# of it on the surface, p = 0) and the pressure carriers' (fluid + wall).
+assert 0.5 * d["fluid"] < d["cg_unknowns_per_solve"] < d["particles"], d
 print("bench json ok:", d["particle_steps_per_second"], "particle-steps/s")
 PY
 "$kmps" run "$cases/dam_break_2d.toml" --steps 3 --output-dir "$out/run" >"$out/run.txt"

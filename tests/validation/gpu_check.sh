@@ -50,7 +50,10 @@ if [ "$gpu_backend" != cuda ]; then
   echo "gpu_check: dry run, the GPU side on the CPU binary's $gpu_backend backend"
   gpu=$cpu
 fi
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader || true
+# A GPU newer than the build runs the binary's PTX, compiled by the driver at each kernel's first launch: room in
+# the driver's cache keeps those compilations for the later runs of this script.
+export CUDA_CACHE_MAXSIZE=${CUDA_CACHE_MAXSIZE:-4294967296}
+nvidia-smi --query-gpu=name,memory.total,driver_version,compute_cap --format=csv,noheader || true
 lscpu | grep -E "^Model name|^CPU\(s\)" || true
 
 run() { # binary backend dir args...

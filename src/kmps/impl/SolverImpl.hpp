@@ -249,6 +249,8 @@ class Solver : public SolverBase
             _times.cg_setup_seconds += info.setup_seconds;
             _times.cg_iterations += info.iterations;
             _times.cg_iteration_seconds += info.iteration_seconds;
+            _times.cg_solves += 1;
+            _times.cg_unknowns += unknowns;
             _times.cg_bytes += info.iterations *
                                ( c.pressure_solver == PressureSolver::SsorPcg
                                      ? SsorCG<ExecutionSpace, memory>::bytesPerIteration( unknowns, system.A.nnz() )

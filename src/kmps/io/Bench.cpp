@@ -60,6 +60,7 @@ struct Sample
     double velocity_unskinned = 0.0;      // of them, built without a skin (a fraction)
     double pressure_builds = 0.0;
     double cg_setup = 0.0;                // s per step (AMG or deflation setup)
+    double cg_unknowns = 0.0;             // pressure unknowns per solve
 };
 
 } // namespace
@@ -122,6 +123,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
         s.cg_iterations = double( t.cg_iterations ) / t.steps;
         s.cg_iteration = t.cg_iterations ? t.cg_iteration_seconds / t.cg_iterations : 0.0;
         s.cg_bandwidth = t.cg_iteration_seconds > 0.0 ? t.cg_bytes / t.cg_iteration_seconds : 0.0;
+        s.cg_unknowns = t.cg_solves ? t.cg_unknowns / t.cg_solves : 0.0;
         s.velocity_builds = double( t.velocity_list_builds ) / t.steps;
         s.velocity_unskinned =
             t.velocity_list_builds ? double( t.velocity_list_builds_without_skin ) / t.velocity_list_builds : 0.0;
@@ -148,6 +150,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
     }
     const double cg_it = med( []( const Sample& x ) { return x.cg_iterations; } );
     const double cg_time = med( []( const Sample& x ) { return x.cg_iteration; } );
+    const double cg_unknowns = med( []( const Sample& x ) { return x.cg_unknowns; } );
     const double cg_bw = med( []( const Sample& x ) { return x.cg_bandwidth; } );
     const double velocity_builds = med( []( const Sample& x ) { return x.velocity_builds; } );
     const double velocity_unskinned = med( []( const Sample& x ) { return x.velocity_unskinned; } );
@@ -171,6 +174,9 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
         std::printf( "  CG                %.1f iterations/step, %.1f us/iteration, %.2f GB/s moved; "
                      "STREAM triad %.2f GB/s: %.0f %%\n",
                      cg_it, 1e6 * cg_time, 1e-9 * cg_bw, 1e-9 * stream, 100.0 * cg_bw / stream );
+    if ( cg_unknowns > 0.0 )
+        std::printf( "  CG unknowns       %.0f per solve: %.2f ns per unknown per iteration\n", cg_unknowns,
+                     1e9 * cg_time / cg_unknowns );
     if ( c.pressure_solver == PressureSolver::AmgPcg )
         std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
                      1e3 * cg_setup );
@@ -202,6 +208,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
            << ",\n  \"wall_seconds_per_simulated_second\": " << step / simulated
            << ",\n  \"cg_iterations_per_step\": " << cg_it << ",\n  \"cg_seconds_per_iteration\": " << cg_time
            << ",\n  \"cg_bandwidth_bytes_per_second\": " << cg_bw
+           << ",\n  \"cg_unknowns_per_solve\": " << cg_unknowns
            << ",\n  \"stream_triad_bytes_per_second\": " << stream
            << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
            << ",\n  \"velocity_list_rebuilds_per_step\": " << velocity_builds
