@@ -582,6 +582,57 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
             }
         }
 
+        // Renumbered by layer (here layers that scatter the rows: (7 i) mod 5), the slices hold row i of A as row
+        // newOfOld()( i ), its columns renumbered alike: the product in the new numbering is the CRS product to the
+        // bit, row by row, and the new numbering runs through the layers in order, each layer's rows in row order.
+        Kokkos::View<int*, mem> row_layers( "row_layers", m );
+        Kokkos::parallel_for(
+            Kokkos::RangePolicy<exec>( 0, m ), KOKKOS_LAMBDA( const int i ) { row_layers( i ) = ( 7 * i ) % 5; } );
+        if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename mem::memory_space>::accessible )
+        {
+            Kokkos::View<double*, mem> pv( "pv", m ), pn( "pn", m ), q_rows( "q_rows", m ), q_new( "q_new", m );
+            Kokkos::parallel_for(
+                Kokkos::RangePolicy<exec>( 0, m ), KOKKOS_LAMBDA( const int i ) { pv( i ) = 1.0 + 0.37 * ( i % 11 ); } );
+            const CrsRows<decltype( system.A.graph.row_map ), decltype( system.A.graph.entries ),
+                          decltype( system.A.values )>
+                crs{ system.A.graph.row_map, system.A.graph.entries, system.A.values };
+            for ( const int parts : { 2, 3 } )
+            {
+                ScaledCG<exec, mem> cg( 1.0e-8, 100 );
+                cg.renumberByLayer( row_layers );
+                cg.sliceRows( exec(), system.A, parts, true );
+                const SlicedRows<mem> sliced = cg.slicedRows();
+                const auto new_of_old = cg.newOfOld();
+                const int slices = parts * sliced.slices_per_part;
+                Kokkos::parallel_for(
+                    Kokkos::RangePolicy<exec>( 0, m ), KOKKOS_LAMBDA( const int i ) {
+                        pn( new_of_old( i ) ) = pv( i );
+                        cgProductRow( crs, pv, q_rows, i );
+                    } );
+                Kokkos::parallel_for(
+                    Kokkos::RangePolicy<exec>( 0, slices ), KOKKOS_LAMBDA( const int c ) {
+                        double unused = 0.0;
+                        cgProductSlice( sliced, pn, q_new, c, unused );
+                    } );
+                Kokkos::fence();
+                std::vector<int> old_of_new( m, -1 );
+                for ( int i = 0; i < m; ++i )
+                {
+                    ASSERT_GE( new_of_old( i ), 0 );
+                    ASSERT_LT( new_of_old( i ), m );
+                    ASSERT_EQ( old_of_new[new_of_old( i )], -1 ) << "a permutation";
+                    old_of_new[new_of_old( i )] = i;
+                    ASSERT_EQ( q_new( new_of_old( i ) ), q_rows( i ) ) << dim << "D, " << parts << " parts, row " << i;
+                }
+                for ( int k = 1; k < m; ++k )
+                {
+                    const int a = old_of_new[k - 1], b = old_of_new[k];
+                    ASSERT_TRUE( row_layers( a ) < row_layers( b ) || ( row_layers( a ) == row_layers( b ) && a < b ) )
+                        << "position " << k;
+                }
+            }
+        }
+
         // Both implementations of the scaled CG, from a zero and from a warm start.
         for ( auto kernels : { CGKernels::SingleLaunch, CGKernels::ThreeKernel, CGKernels::KokkosKernels } )
             for ( double start : { 0.0, 1000.0 } )
@@ -603,6 +654,26 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
                 EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D " << cgKernelsName( kernels );
                 EXPECT_GT( pmax, 0.0 ) << "a non-trivial solution";
             }
+
+        // The single-launch CG with its rows renumbered by layer (where its team has several threads): the same
+        // solution, in A's numbering.
+        for ( double start : { 0.0, 1000.0 } )
+        {
+            Kokkos::View<double*, mem> p( "p", m );
+            Kokkos::deep_copy( p, start );
+            ScaledCG<exec, mem> cg( 1.0e-12, 5000, CGKernels::SingleLaunch );
+            const SolveInfo info = cg.solve( system.A, system.b, p, row_layers );
+            EXPECT_TRUE( info.converged ) << info.residual;
+            const auto ph = test::toHostView( p );
+            double diff = 0.0, norm = 0.0;
+            for ( int i = 0; i < m; ++i )
+            {
+                diff += ( ph( i ) - reference( i ) ) * ( ph( i ) - reference( i ) );
+                norm += reference( i ) * reference( i );
+            }
+            EXPECT_LT( std::sqrt( diff / norm ), 1.0e-8 ) << dim << "D, renumbered by layer, "
+                                                         << ScaledCG<exec, mem>::teamSize( exec() ) << " threads";
+        }
 
         // A solution of the options beside the scaled CG: Eigen's to 1e-8, and its true residual ||b - A x|| / ||b||
         // (not the one the iteration kept) below 1e-11 for their tolerance of 1e-12.

@@ -11,6 +11,7 @@
 // A list built with a radius re + skin serves every use at radius re while no particle has moved by half the skin
 // since it was built (verletListValid below): the extra pairs carry a zero weight, so the sums are those of an
 // exact list (up to the order of the terms, which follows the cells at the time of the build).
+#include <kmps/HugePages.hpp>
 #include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
@@ -511,8 +512,11 @@ class NeighborSearch
         int total = 0;
         Kokkos::deep_copy( total, Kokkos::subview( offsets, n ) );
         if ( static_cast<int>( list.neighbors.extent( 0 ) ) < total )
+        {
             list.neighbors = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::neighbors::neighbors" ),
                                        total + total / 5 );
+            adviseHugePages( list.neighbors );
+        }
         auto neighbors = list.neighbors;
         auto slots = _row_slots;
         const std::size_t capacity = _row_capacity;

@@ -10,6 +10,7 @@
 // go into the source (where the neighborhood is cut, Eq. 6 of a linear field is not zero); a free-surface
 // fluid particle can carry the pressure of the half spacing of water above its centre, a known p_j in the rows;
 // and the source can take its number densities with the weight whose slope is Eq. 5's kernel (compatible).
+#include <kmps/HugePages.hpp>
 #include <kmps/io/Case.hpp>
 #include <kmps/Lattice.hpp>
 #include <kmps/NeighborList.hpp>
@@ -314,6 +315,8 @@ class PressureAssembly
                 int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::scratch_entries" ), scratch );
             _scratch_values = double_view(
                 Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::scratch_values" ), scratch );
+            adviseHugePages( _scratch_entries );
+            adviseHugePages( _scratch_values );
         }
         const auto scratch_entries = _scratch_entries;
         const auto scratch_values = _scratch_values;
@@ -422,6 +425,8 @@ class PressureAssembly
             const int capacity = nnz + nnz / 4;
             _entries = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::entries" ), capacity );
             _values = double_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::values" ), capacity );
+            adviseHugePages( _entries );
+            adviseHugePages( _values );
         }
         const auto entries = _entries;
         const auto values = _values;

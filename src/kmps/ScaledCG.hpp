@@ -8,8 +8,11 @@
 //    pay for. (One team is one GPU block, so not for GPUs.) Its product A p runs over a copy of the matrix in
 //    slices of 8 rows (SlicedRows below), whose 8 independent sums a CPU overlaps: the same sums in the same
 //    order as the CRS rows, so the same bits, 12-15 % faster than the row-by-row loop on this project's machine.
+//    Given a layer for each row (solve's `row_layers`), its threads work on the rows renumbered by layer, so
+//    that each thread's rows form a slab and the threads share the rows of the planes between slabs only.
 //  - "kokkos-kernels": Kokkos Kernels' spmv, dot, axpby and mult, seven calls per iteration.
 // "auto" (the default) is single-launch on CPU backends and three-kernel on GPUs.
+#include <kmps/HugePages.hpp>
 #include <kmps/io/Case.hpp>
 #include <kmps/KokkosCompat.hpp>
 
@@ -23,6 +26,7 @@
 #include <cmath>
 #include <string>
 #include <thread>
+#include <vector>
 
 namespace kmps
 {
@@ -33,7 +37,7 @@ struct SolveInfo
     double residual = 0.0; // ||b - A x|| / ||b||
     bool converged = false;
     double iteration_seconds = 0.0; // time in the iterations (fenced), when profiling
-    double setup_seconds = 0.0;     // preconditioner setup (AMG), when there is one
+    double setup_seconds = 0.0;     // setup (AMG; deflation; the single-launch CG's slices), when profiling
 };
 
 // The three phases of one scaled-CG iteration at row i, shared by the three-kernel and single-launch forms.
@@ -152,8 +156,16 @@ class ScaledCG
     // With profiling on, the iterations are fenced and timed (SolveInfo::iteration_seconds).
     void setProfiling( const bool on ) { _profile = on; }
 
-    // Solves A x = b from the initial guess in x (warm start).
-    SolveInfo solve( const matrix& A, const vector& b, const vector& x )
+    using layers = Kokkos::View<const int*, MemorySpace>;
+
+    // Solves A x = b from the initial guess in x (warm start). `row_layers` (optional: one per row, 0 or more):
+    // the single-launch CG of several threads splits the rows among them in the order of their layers (rows of a
+    // layer in their order), where it would split them in row order. A layer is meant as a slab of space across
+    // the rows' longest extent (Solver: of one spacing), so that the threads share the rows of the planes between
+    // their slabs only: in row order the threads of the 3D dam break at 10^4 particles shared 74 % of the rows
+    // (fluid rows first, then wall rows), and the caches moving the shared ones between the cores took as long as
+    // the second thread saved.
+    SolveInfo solve( const matrix& A, const vector& b, const vector& x, const layers& row_layers = layers() )
     {
         ScopedRegion region( "kmps::ppe::solve" );
         const int n = A.numRows();
@@ -168,7 +180,26 @@ class ScaledCG
         const CrsRows<decltype( row_map ), decltype( entries ), decltype( values )> rows{ row_map, entries, values };
         ExecutionSpace space;
 
-        // D^-1; r = b - A x; p = D^-1 r; r.z, r.r and b.b.
+        // The single-launch CG's rows: in slices for its team, renumbered by layer where there are layers and
+        // several threads (the CG's vectors then in the new numbering, x copied into it and back).
+        Kokkos::Timer setup_timer;
+        const int team_size = _kernels == CGKernels::SingleLaunch ? teamSize( space ) : 1;
+        constexpr bool host =
+            Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible;
+        const bool renumber = host && team_size > 1 && static_cast<int>( row_layers.extent( 0 ) ) == n && n > 0;
+        if ( renumber )
+            renumberByLayer( row_layers );
+        if ( _kernels == CGKernels::SingleLaunch )
+            sliceRows( space, A, team_size, renumber );
+        const Kokkos::View<const int*, MemorySpace> new_of_old = renumber ? _new_of_old : layers();
+        double setup_seconds = 0.0;
+        if ( _profile )
+        {
+            space.fence();
+            setup_seconds = setup_timer.seconds();
+        }
+
+        // D^-1; r = b - A x; p = D^-1 r; r.z, r.r and b.b (row i of A at position k of the CG's vectors).
         double bb = 0.0;
         SumPair sums;
         Kokkos::parallel_reduce(
@@ -181,8 +212,9 @@ class ScaledCG
                         d += values( k );
                     ax += values( k ) * x( entries( k ) );
                 }
-                dinv( i ) = 1.0 / d;
-                r( i ) = b( i ) - ax;
+                const int k = renumber ? new_of_old( i ) : i;
+                dinv( k ) = 1.0 / d;
+                r( k ) = b( i ) - ax;
                 sum += b( i ) * b( i );
             },
             Kokkos::Sum<double>( bb ) );
@@ -197,6 +229,7 @@ class ScaledCG
             sums );
 
         SolveInfo info;
+        info.setup_seconds = setup_seconds;
         const double bnorm = std::sqrt( bb );
         if ( bnorm == 0.0 )
         {
@@ -209,8 +242,19 @@ class ScaledCG
         Kokkos::Timer timer;
         if ( _kernels == CGKernels::KokkosKernels )
             Kokkos::deep_copy( z, p );
-        if ( _kernels == CGKernels::SingleLaunch )
-            iterateInOneKernel( space, A, x, rz, bnorm, info );
+        if ( _kernels == CGKernels::SingleLaunch && renumber )
+        {
+            // x in the new numbering (in z, which the single-launch CG does not use), and back.
+            Kokkos::parallel_for(
+                "kmps::ppe::cg::renumber_x", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i ) { z( new_of_old( i ) ) = x( i ); } );
+            iterateInOneKernel( space, n, z, rz, bnorm, team_size, info );
+            Kokkos::parallel_for(
+                "kmps::ppe::cg::number_x_back", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
+                KOKKOS_LAMBDA( const int i ) { x( i ) = z( new_of_old( i ) ); } );
+        }
+        else if ( _kernels == CGKernels::SingleLaunch )
+            iterateInOneKernel( space, n, x, rz, bnorm, team_size, info );
         while ( _kernels != CGKernels::SingleLaunch && info.residual > _tolerance &&
                 info.iterations < _max_iterations )
         {
@@ -278,19 +322,28 @@ class ScaledCG
     std::size_t bytes() const
     {
         return 5 * sizeof( double ) * _r.extent( 0 ) + sizeof( int ) * ( _sliced.offsets.span() + _sliced.columns.span() ) +
-               sizeof( double ) * _sliced.values.span();
+               sizeof( double ) * _sliced.values.span() + sizeof( int ) * ( _new_of_old.span() + _old_of_new.span() );
     }
 
-    // The iterations of solve() as one kernel (single-launch): one team of every thread; each phase is a
-    // team-level loop over the rows, whose reductions every thread receives. Each thread keeps the same rows in
-    // every phase, so only the direction p crosses threads, after a barrier. (Public because nvcc refuses device
-    // lambdas in private member functions.)
-    void iterateInOneKernel( const ExecutionSpace& space, const matrix& A, const vector& x, const double rz_start,
-                             const double bnorm, SolveInfo& info )
+    // The size of the single-launch CG's team (every thread), known before the launch: the slices follow its
+    // split of the rows.
+    static int teamSize( const ExecutionSpace& space )
     {
         using policy = Kokkos::TeamPolicy<ExecutionSpace>;
         using member = typename policy::member_type;
-        const int n = A.numRows();
+        return policy( space, 1, 1 ).team_size_max( KOKKOS_LAMBDA( const member& ){}, Kokkos::ParallelForTag() );
+    }
+
+    // The iterations of solve() as one kernel (single-launch) over the slices of sliceRows( space, A, team_size,
+    // renumbered) and vectors of n rows (x in the slices' numbering): one team of every thread; each phase is a
+    // team-level loop over the rows, whose reductions every thread receives. Each thread keeps the same rows in
+    // every phase, so only the direction p crosses threads, after a barrier. (Public because nvcc refuses device
+    // lambdas in private member functions.)
+    void iterateInOneKernel( const ExecutionSpace& space, const int n, const vector& x, const double rz_start,
+                             const double bnorm, const int team_size, SolveInfo& info )
+    {
+        using policy = Kokkos::TeamPolicy<ExecutionSpace>;
+        using member = typename policy::member_type;
         const auto range = Kokkos::make_pair( 0, n );
         const vector r = Kokkos::subview( _r, range ), p = Kokkos::subview( _p, range ),
                      q = Kokkos::subview( _q, range ), dinv = Kokkos::subview( _dinv, range );
@@ -299,10 +352,6 @@ class ScaledCG
         const auto result = _result;
         const double tolerance = _tolerance, residual_start = info.residual;
         const int max_iterations = _max_iterations;
-        // The team's size, known before the launch: the slices follow its split of the rows.
-        const int team_size = policy( space, 1, 1 ).team_size_max(
-            KOKKOS_LAMBDA( const member& ){}, Kokkos::ParallelForTag() );
-        sliceRows( space, A, team_size );
         const SlicedRows<MemorySpace> sliced = _sliced;
         if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
         {
@@ -333,22 +382,7 @@ class ScaledCG
                 const int row_end = row_begin + chunk < n ? row_begin + chunk : n;
                 const auto meet = [&]( const int point, const int stamp, const double a, const double b,
                                        SumPair& total ) {
-                    double* const mine = posted.data() + slot_doubles * ( point * size + rank );
-                    mine[0] = a;
-                    mine[1] = b;
-                    Kokkos::memory_fence(); // the sums before the stamp
-                    *static_cast<volatile int*>( stamps.data() + slot_ints * ( point * size + rank ) ) = stamp;
-                    for ( int t = 0; t < size; ++t )
-                    {
-                        const volatile int* const theirs = stamps.data() + slot_ints * ( point * size + t );
-#if !defined( __CUDA_ARCH__ )
-                        awaitStamp( theirs, stamp );
-#endif
-                        Kokkos::memory_fence(); // the stamp before the sums
-                        const double* const sums = posted.data() + slot_doubles * ( point * size + t );
-                        total.first = t == 0 ? sums[0] : total.first + sums[0];
-                        total.second = t == 0 ? sums[1] : total.second + sums[1];
-                    }
+                    meetAt( stamps.data(), posted.data(), point, rank, size, stamp, a, b, total );
                 };
                 while ( residual > tolerance && iterations < max_iterations )
                 {
@@ -428,8 +462,10 @@ class ScaledCG
         info.residual = host( 1 );
     }
 
-    // The slices of A for a team of `parts` threads (a copy of the matrix, made at each solve: one pass over it).
-    void sliceRows( const ExecutionSpace& space, const matrix& A, const int parts )
+    // The slices of A for a team of `parts` threads (a copy of the matrix, made at each solve: one pass over it);
+    // `renumbered`: of A's rows and columns in the numbering of renumberByLayer (row i of A is the slices' row
+    // newOfOld()( i ), its entries in their order).
+    void sliceRows( const ExecutionSpace& space, const matrix& A, const int parts, const bool renumbered = false )
     {
         constexpr int w = SlicedRows<MemorySpace>::width;
         SlicedRows<MemorySpace>& s = _sliced;
@@ -447,6 +483,8 @@ class ScaledCG
         const auto values = A.values;
         const SlicedRows<MemorySpace> layout = s;
         const auto offsets = s.offsets;
+        const Kokkos::View<const int*, MemorySpace> old_of_new = renumbered ? _old_of_new : layers(),
+                                                    new_of_old = renumbered ? _new_of_old : layers();
         int total = 0;
         Kokkos::parallel_scan(
             "kmps::ppe::cg::slice_scan", Kokkos::RangePolicy<ExecutionSpace>( space, 0, slices + 1 ),
@@ -455,7 +493,8 @@ class ScaledCG
                 const int first = c < slices ? layout.firstRow( c ) : 0, count = c < slices ? layout.sliceRows( c ) : 0;
                 for ( int l = 0; l < count; ++l )
                 {
-                    const int len = row_map( first + l + 1 ) - row_map( first + l );
+                    const int row = renumbered ? old_of_new( first + l ) : first + l;
+                    const int len = row_map( row + 1 ) - row_map( row );
                     longest = len > longest ? len : longest;
                 }
                 if ( final )
@@ -469,6 +508,8 @@ class ScaledCG
                 Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::cg::slice_columns" ), total + total / 8 );
             s.values = Kokkos::View<double*, MemorySpace>(
                 Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::cg::slice_values" ), total + total / 8 );
+            adviseHugePages( s.columns );
+            adviseHugePages( s.values );
         }
         const auto columns = s.columns;
         const auto sliced_values = s.values;
@@ -477,17 +518,118 @@ class ScaledCG
             KOKKOS_LAMBDA( const int c ) {
                 const int base = offsets( c ), longest = ( offsets( c + 1 ) - base ) / w;
                 const int first = layout.firstRow( c ), count = layout.sliceRows( c );
+                // Entry k of the slice's 8 rows at a time: the slice's storage written in order.
+                int begin[w], len[w];
                 for ( int l = 0; l < w; ++l )
                 {
-                    const int begin = l < count ? row_map( first + l ) : 0;
-                    const int len = l < count ? row_map( first + l + 1 ) - begin : 0;
-                    for ( int k = 0; k < longest; ++k )
-                    {
-                        columns( base + w * k + l ) = k < len ? entries( begin + k ) : first;
-                        sliced_values( base + w * k + l ) = k < len ? values( begin + k ) : 0.0;
-                    }
+                    const int row = l < count ? ( renumbered ? old_of_new( first + l ) : first + l ) : 0;
+                    begin[l] = l < count ? row_map( row ) : 0;
+                    len[l] = l < count ? row_map( row + 1 ) - begin[l] : 0;
                 }
+                for ( int k = 0; k < longest; ++k )
+                    for ( int l = 0; l < w; ++l )
+                    {
+                        const bool entry = k < len[l];
+                        const int column = entry ? entries( begin[l] + k ) : first;
+                        columns( base + w * k + l ) = entry && renumbered ? new_of_old( column ) : column;
+                        sliced_values( base + w * k + l ) = entry ? values( begin[l] + k ) : 0.0;
+                    }
             } );
+    }
+
+    // The numbering by layer: rows in the order of their layers, those of a layer in row order (a stable counting
+    // sort, on the host: the single-launch CG runs on CPU backends only).
+    void renumberByLayer( const layers& row_layers )
+    {
+        const int n = static_cast<int>( row_layers.extent( 0 ) );
+        if ( static_cast<int>( _new_of_old.extent( 0 ) ) < n )
+        {
+            _new_of_old = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::cg::new_of_old" ), n + n / 8 );
+            _old_of_new = Kokkos::View<int*, MemorySpace>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::cg::old_of_new" ), n + n / 8 );
+        }
+        if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
+        {
+            Kokkos::fence(); // the layers, written by a kernel
+            int top = 0;
+            for ( int i = 0; i < n; ++i )
+                top = row_layers( i ) > top ? row_layers( i ) : top;
+            _layer_starts.assign( top + 2, 0 );
+            for ( int i = 0; i < n; ++i )
+                ++_layer_starts[row_layers( i ) + 1];
+            for ( int l = 0; l <= top; ++l )
+                _layer_starts[l + 1] += _layer_starts[l];
+            for ( int i = 0; i < n; ++i )
+            {
+                const int k = _layer_starts[row_layers( i )]++;
+                _new_of_old( i ) = k;
+                _old_of_new( k ) = i;
+            }
+        }
+    }
+
+    const Kokkos::View<int*, MemorySpace>& newOfOld() const { return _new_of_old; }
+
+    // One meeting of the single-launch CG's team on a CPU, at meeting point `point` of iteration `stamp`: the
+    // thread posts its partial sums (a, b) and the stamp into its slot, then waits until every slot of that point
+    // carries the stamp and adds the partial sums in thread order (as Kokkos' team reduction joins them: the same
+    // bits) into total.
+    KOKKOS_INLINE_FUNCTION static void meetAt( int* const stamps, double* const posted, const int point,
+                                               const int rank, const int size, const int stamp, const double a,
+                                               const double b, SumPair& total )
+    {
+        double* const mine = posted + slot_doubles * ( point * size + rank );
+        mine[0] = a;
+        mine[1] = b;
+        Kokkos::memory_fence(); // the sums before the stamp
+        *static_cast<volatile int*>( stamps + slot_ints * ( point * size + rank ) ) = stamp;
+        for ( int t = 0; t < size; ++t )
+        {
+            const volatile int* const theirs = stamps + slot_ints * ( point * size + t );
+#if !defined( __CUDA_ARCH__ )
+            awaitStamp( theirs, stamp );
+#endif
+            Kokkos::memory_fence(); // the stamp before the sums
+            const double* const sums = posted + slot_doubles * ( point * size + t );
+            total.first = t == 0 ? sums[0] : total.first + sums[0];
+            total.second = t == 0 ? sums[1] : total.second + sums[1];
+        }
+    }
+
+    // The single-launch CG's meeting, timed on this machine: `count` meetings of the team of every thread in one
+    // kernel, with no work between them; seconds per meeting (0 on GPUs and with one thread). An iteration of
+    // that CG holds three, and its threads share the rows of the planes between their parts through the same
+    // caches: the small systems' iteration follows this figure as the large ones' follows the STREAM triad.
+    static double meetingSeconds( const ExecutionSpace& space, const int count )
+    {
+        const int team_size = teamSize( space );
+        if constexpr ( Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename MemorySpace::memory_space>::accessible )
+        {
+            if ( team_size < 2 || count < 1 )
+                return 0.0;
+            using policy = Kokkos::TeamPolicy<ExecutionSpace>;
+            using member = typename policy::member_type;
+            Kokkos::View<int*, MemorySpace> stamps( "kmps::bench::meeting_stamps", slot_ints * meeting_points * team_size );
+            Kokkos::View<double*, MemorySpace> posted( "kmps::bench::meeting_sums",
+                                                       slot_doubles * meeting_points * team_size );
+            space.fence();
+            Kokkos::Timer timer;
+            Kokkos::parallel_for(
+                "kmps::bench::meetings", policy( space, 1, team_size ), KOKKOS_LAMBDA( const member& team ) {
+                    SumPair total;
+                    for ( int k = 1; k <= count; ++k )
+                        meetAt( stamps.data(), posted.data(), k % meeting_points, team.team_rank(),
+                                team.team_size(), ( k + meeting_points - 1 ) / meeting_points, 1.0, 0.0, total );
+                } );
+            space.fence();
+            return timer.seconds() / count;
+        }
+        else
+        {
+            (void)space;
+            return 0.0;
+        }
     }
 
   private:
@@ -497,7 +639,9 @@ class ScaledCG
             return;
         const int capacity = n + n / 8;
         auto alloc = [capacity]( const char* label ) {
-            return vector( Kokkos::view_alloc( Kokkos::WithoutInitializing, std::string( label ) ), capacity );
+            vector v( Kokkos::view_alloc( Kokkos::WithoutInitializing, std::string( label ) ), capacity );
+            adviseHugePages( v );
+            return v;
         };
         _r = alloc( "kmps::ppe::cg::r" );
         _z = alloc( "kmps::ppe::cg::z" );
@@ -541,6 +685,9 @@ class ScaledCG
     static constexpr std::chrono::microseconds spin_budget{ 200 };
     Kokkos::View<int*, MemorySpace> _stamps;
     Kokkos::View<double*, MemorySpace> _posted;
+    // The numbering by layer (renumberByLayer): the position of each row of A among the CG's rows, and back.
+    Kokkos::View<int*, MemorySpace> _new_of_old, _old_of_new;
+    std::vector<int> _layer_starts;
 };
 
 } // namespace kmps

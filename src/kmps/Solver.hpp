@@ -100,6 +100,9 @@ class SolverBase
     virtual std::size_t memoryBytes() const = 0;
     // STREAM triad a = b + s c on this backend with arrays of `n` doubles: the best bandwidth of `repeat` [B/s].
     virtual double streamTriad( long n, int repeat ) const = 0;
+    // The single-launch CG's meeting of all threads (ScaledCG::meetingSeconds), `count` in a row: seconds per
+    // meeting; 0 where that CG does not run (GPUs, one thread).
+    virtual double meetingSeconds( int count ) const = 0;
 };
 
 // The backends compiled into this build, in order of preference ("cuda", "openmp", "serial").

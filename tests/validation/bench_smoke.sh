@@ -25,6 +25,9 @@ assert d["steps"] == 2 and d["particles"] > d["fluid"] == 1458, d
 # One unknown a fluid particle off the free surface and a wetted wall particle: between the fluid's count (some
 # of it on the surface, p = 0) and the pressure carriers' (fluid + wall).
 assert 0.5 * d["fluid"] < d["cg_unknowns_per_solve"] < d["particles"], d
+# Several CPU threads run the single-launch CG: its threads' meeting is measured, its slices' setup reported.
+if d["backend"] != "cuda" and d["threads"] >= 2:
+    assert d["cg_meeting_seconds"] > 0 and d["cg_setup_seconds_per_step"] > 0, d
 print("bench json ok:", d["particle_steps_per_second"], "particle-steps/s")
 PY
 "$kmps" run "$cases/dam_break_2d.toml" --steps 3 --output-dir "$out/run" >"$out/run.txt"

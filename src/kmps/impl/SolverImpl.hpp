@@ -242,7 +242,7 @@ class Solver : public SolverBase
             else if ( c.pressure_solver == PressureSolver::SsorPcg )
                 info = _ssor.solve( system.A, system.b, x );
             else
-                info = _cg.solve( system.A, system.b, x );
+                info = _cg.solve( system.A, system.b, x, rowLayers( space, system ) );
         } );
         if ( _profile )
         {
@@ -604,7 +604,7 @@ class Solver : public SolverBase
             b += viewBytes( l->offsets ) + viewBytes( l->neighbors );
         b += viewBytes( _x_ref_velocity ) + viewBytes( _x_ref_pressure ) + viewBytes( _lap_u ) + viewBytes( _grad_p ) +
              viewBytes( _du ) + viewBytes( _n_star ) + viewBytes( _p_unknowns ) + viewBytes( _pair_weights ) +
-             viewBytes( _source_star ) + viewBytes( _nu_t );
+             viewBytes( _source_star ) + viewBytes( _nu_t ) + viewBytes( _cell_of_row ) + viewBytes( _row_layers );
         b += _search_velocity.bytes() + _search_pressure.bytes() + _order_cells.bytes() + _ppe.bytes() + _cg.bytes() + _ssor.bytes() + _deflated.bytes();
         return b;
     }
@@ -629,6 +629,11 @@ class Solver : public SolverBase
             best = std::max( best, 3.0 * sizeof( double ) * n / timer.seconds() );
         }
         return best;
+    }
+
+    double meetingSeconds( const int count ) const override
+    {
+        return ScaledCG<ExecutionSpace, memory>::meetingSeconds( ExecutionSpace(), count );
     }
 
     // n^k at the current positions, at the pressure radius, for the rows that carry a pressure: Eq. 4's n, or n~
@@ -725,6 +730,38 @@ class Solver : public SolverBase
                 to.id( i ) = from.id( j );
             } );
         std::swap( _s, _spare );
+    }
+
+    // The layers by which the single-launch scaled CG of several threads splits its rows (ScaledCG::solve): each
+    // unknown's slab of one spacing l0 along the last axis (z in 3D, y in 2D), the slowest of the particles' cell
+    // order, so that a layer's rows lie together in the row order and the renumbering keeps the rows' locality (by
+    // the longest extent instead, the copy into slices took twice as long at 3e5 unknowns). None (an empty view)
+    // where that CG does not run so.
+    Kokkos::View<const int*, memory> rowLayers( const ExecutionSpace& space,
+                                                const PressureSystem<ExecutionSpace, memory>& system )
+    {
+        const int unknowns = system.unknowns;
+        if ( _cg.kernels() != CGKernels::SingleLaunch || space.concurrency() < 2 || unknowns == 0 ||
+             !Kokkos::SpaceAccessibility<Kokkos::HostSpace, typename memory::memory_space>::accessible )
+            return {};
+        if ( static_cast<int>( _row_layers.extent( 0 ) ) < unknowns )
+            _row_layers = Kokkos::View<int*, memory>(
+                Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::layers" ), unknowns + unknowns / 8 );
+        const auto layers = _row_layers;
+        const auto particle_of = system.particle_of;
+        const auto pos = _s.x;
+        const int axis = _case.dim - 1;
+        const Box box = domainBox( _case );
+        const double lo = box.lo[axis], inverse_l0 = 1.0 / _case.l0;
+        const int top = static_cast<int>( ( box.hi[axis] - lo ) * inverse_l0 ) + 1;
+        // Clamped (a position outside the box, or not finite, takes an end layer: the step's health check reports
+        // such a particle).
+        Kokkos::parallel_for(
+            "kmps::ppe::layers", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ), KOKKOS_LAMBDA( const int r ) {
+                const double at = ( pos( particle_of( r ), axis ) - lo ) * inverse_l0;
+                layers( r ) = at >= 0.0 ? ( at < top ? static_cast<int>( at ) : top ) : 0;
+            } );
+        return Kokkos::subview( _row_layers, Kokkos::make_pair( 0, unknowns ) );
     }
 
     // The PPE by the deflated scaled CG: each row's coarse cell (side solver.deflation l0, over the domain box)
@@ -832,6 +869,7 @@ class Solver : public SolverBase
     SsorCG<ExecutionSpace, memory> _ssor;
     DeflatedCG<ExecutionSpace, memory> _deflated;
     Kokkos::View<int*, memory> _cell_of_row; // the deflation's coarse cell of each PPE row
+    Kokkos::View<int*, memory> _row_layers;  // the single-launch CG's layer of each PPE row
     std::unique_ptr<HyprePCG> _hypre;
     double _shifting_stiffness; // K0 of Shifting.hpp
     SourceDensityConstants _source; // n~0 and the scale of method.source_density = "compatible"

@@ -134,6 +134,12 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
     }
     // STREAM triad on the same backend, in the same run: 3 arrays of 2^25 doubles (768 MiB), best of 10.
     const double stream = solver->streamTriad( 1L << 25, 10 );
+    // The threads' meeting of the single-launch CG, in the same run: the median of 5 times 20,000 in a row.
+    std::vector<double> meetings;
+    for ( int k = 0; k < 5; ++k )
+        meetings.push_back( solver->meetingSeconds( 20000 ) );
+    std::sort( meetings.begin(), meetings.end() );
+    const double meeting = meetings[meetings.size() / 2];
     auto med = [&]( auto field ) {
         std::vector<double> v;
         for ( const auto& x : samples )
@@ -177,6 +183,10 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
     if ( cg_unknowns > 0.0 )
         std::printf( "  CG unknowns       %.0f per solve: %.2f ns per unknown per iteration\n", cg_unknowns,
                      1e9 * cg_time / cg_unknowns );
+    if ( meeting > 0.0 && c.pressure_solver != PressureSolver::AmgPcg )
+        std::printf( "  CG meeting        %.3f us: all %d threads meet (median of 5 x 20,000 in the same run; the "
+                     "scaled CG's iteration holds 3)\n",
+                     1e6 * meeting, threads );
     if ( c.pressure_solver == PressureSolver::AmgPcg )
         std::printf( "  AMG setup         %.3f ms/step (inside the CG stage; hypre, one rank, one thread)\n",
                      1e3 * cg_setup );
@@ -184,6 +194,10 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
         std::printf( "  deflation setup   %.3f ms/step (inside the CG stage: aggregates of %g l0, A Z, E = Z^T A Z "
                      "factored)\n",
                      1e3 * cg_setup, c.deflation );
+    else if ( cg_setup > 0.0 )
+        std::printf( "  CG setup          %.3f ms/step (inside the CG stage: the single-launch CG's copy of the matrix "
+                     "in slices of 8 rows, its rows renumbered by layer where several threads share them)\n",
+                     1e3 * cg_setup );
     std::printf( "  neighbor lists    rebuilds/step: velocity radius %.2f (%.0f %% of them without the skin, where "
                  "it would not pay), pressure radius %.2f (skin %.3g l0)\n",
                  velocity_builds, 100.0 * velocity_unskinned, pressure_builds, c.neighbor_skin );
@@ -210,6 +224,7 @@ int benchCase( const Case& c, const BenchOptions& options, const SolverState* fr
            << ",\n  \"cg_bandwidth_bytes_per_second\": " << cg_bw
            << ",\n  \"cg_unknowns_per_solve\": " << cg_unknowns
            << ",\n  \"stream_triad_bytes_per_second\": " << stream
+           << ",\n  \"cg_meeting_seconds\": " << meeting
            << ",\n  \"cg_setup_seconds_per_step\": " << cg_setup
            << ",\n  \"velocity_list_rebuilds_per_step\": " << velocity_builds
            << ",\n  \"velocity_list_rebuilds_without_skin\": " << velocity_unskinned

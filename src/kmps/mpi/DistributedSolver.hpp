@@ -492,6 +492,7 @@ class DistributedSolver : public SolverBase
     }
     std::size_t memoryBytes() const override { return 0; }
     double streamTriad( long, int ) const override { return 0.0; }
+    double meetingSeconds( int ) const override { return 0.0; }
 
     static void refuseUnsupported( const Case& c )
     {
