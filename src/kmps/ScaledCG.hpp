@@ -160,8 +160,8 @@ class ScaledCG
 
     // Solves A x = b from the initial guess in x (warm start). `row_layers` (optional: one per row, 0 or more):
     // the single-launch CG of several threads splits the rows among them in the order of their layers (rows of a
-    // layer in their order), where it would split them in row order. A layer is meant as a slab of space across
-    // the rows' longest extent (Solver: of one spacing), so that the threads share the rows of the planes between
+    // layer in their order), where it would split them in row order. A layer is meant as a slab of space (the
+    // Solver's: one spacing thick, along the last axis), so that the threads share the rows of the planes between
     // their slabs only: in row order the threads of the 3D dam break at 10^4 particles shared 74 % of the rows
     // (fluid rows first, then wall rows), and the caches moving the shared ones between the cores took as long as
     // the second thread saved.
