@@ -586,9 +586,8 @@ class ScaledCG
         *static_cast<volatile int*>( stamps + slot_ints * ( point * size + rank ) ) = stamp;
         for ( int t = 0; t < size; ++t )
         {
-            const volatile int* const theirs = stamps + slot_ints * ( point * size + t );
 #if !defined( __CUDA_ARCH__ )
-            awaitStamp( theirs, stamp );
+            awaitStamp( stamps + slot_ints * ( point * size + t ), stamp );
 #endif
             Kokkos::memory_fence(); // the stamp before the sums
             const double* const sums = posted + slot_doubles * ( point * size + t );
