@@ -5,8 +5,9 @@
 // span tens to hundreds of MiB; in pages of 4 KiB each page is a TLB entry, and a TLB miss is dearer still in a
 // virtual machine (nested or shadow paging). Where the system's THP mode is "madvise" (Debian's default), Linux
 // backs a range with 2 MiB pages only when the program asks: this file asks, for a View that nothing has touched
-// yet (allocated WithoutInitializing), before its first touch. On this project's machine the 3D dam break at
-// 5.9e5 particles ran 9-12 % faster with its large arrays so backed (README, Performance).
+// yet (allocated WithoutInitializing), before its first touch. On this project's machine, side by side with the
+// advice off, the 3D dam break ran 1-5 % faster at 5.9e5 particles, 1-3 % at 89k, the same at 1e4 and 1e6
+// (README, Performance).
 #include <Kokkos_Core.hpp>
 
 #include <cstdint>

@@ -45,7 +45,7 @@ struct StageTimes
     long steps = 0;
     long cg_iterations = 0;
     double cg_iteration_seconds = 0.0; // inside the CG iterations alone
-    double cg_setup_seconds = 0.0;     // preconditioner setup (AMG), inside the CG stage
+    double cg_setup_seconds = 0.0;     // setup inside the CG stage: AMG, deflation, the single-launch CG's slices
     double cg_bytes = 0.0;             // bytes the iterations must move, summed
     long cg_solves = 0;                // pressure solves (one a step)
     double cg_unknowns = 0.0;          // their unknowns, summed

@@ -59,7 +59,7 @@ struct Sample
     double velocity_builds = 0.0;         // list rebuilds per step
     double velocity_unskinned = 0.0;      // of them, built without a skin (a fraction)
     double pressure_builds = 0.0;
-    double cg_setup = 0.0;                // s per step (AMG or deflation setup)
+    double cg_setup = 0.0;                // s per step (AMG, deflation or the single-launch CG's slices)
     double cg_unknowns = 0.0;             // pressure unknowns per solve
 };
 
