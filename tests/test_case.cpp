@@ -309,6 +309,11 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( mixed_source.surface_density_term );
     EXPECT_EQ( kmps::readCaseText( kmps::resolvedCaseToml( mixed_source ), "resolved" ).source, kmps::SourceKind::Mixed );
     EXPECT_EQ( still.beta, stabilised.beta );
+    // The water's reference density (not in the paper, in no preset) reads back through the resolved case.
+    EXPECT_FALSE( still.source_reference_water );
+    const auto water = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=water" } );
+    EXPECT_TRUE( water.source_reference_water );
+    EXPECT_TRUE( kmps::readCaseText( kmps::resolvedCaseToml( water ), "resolved" ).source_reference_water );
     EXPECT_FALSE( kmps::readCase( still_path, { "method.preset=still_water", "method.source_density=standard" } )
                       .source_density_compatible );
     const std::string still_toml = kmps::resolvedCaseToml( still );
@@ -345,6 +350,8 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.laplacian=corrected", "unknown Laplacian 'corrected'" },
                                         std::pair{ "method.surface_pressure=ambient", "unknown choice 'ambient'" },
                                         std::pair{ "method.source_density=smooth", "unknown choice 'smooth'" },
+                                        std::pair{ "method.source_reference=mean", "unknown reference 'mean'" },
+                                        std::pair{ "method.source_reference=water", "needs method.source_density" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
                                         std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {

@@ -254,6 +254,91 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
 // normal has no component into a side wall) and the field p = rho g (y_top + l0/2 - y) solves the rows too.
 // With method.dry_wall_pressure = "hydrostatic" the rows beside the wall particles without an unknown are
 // solved too, wherever those walls have free-surface fluid within re (their extrapolation is then the field's).
+// method.source_reference = "water" (not in the paper): the source's reference n~0 taken from the water as
+// n0 sum n~*_i / sum n*_i over the fluid rows without a free-surface neighbor within re. On the tank's lattice it
+// is the lattice's n~0 (so rest stays a solution); with the fluid jittered by up to 0.15 l0 it is the brute-force
+// sum over the same rows, and larger than the lattice's: at the same n, a disordered packing has the larger n~
+// (w~ is the more singular weight; measured 1.019 in 2D, 1.012 in 3D), which is why the lattice's n~0 spreads the
+// dam break's water.
+TYPED_TEST( PressureSolve, WaterReferenceDensity )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    for ( const int dim : { 2, 3 } )
+    {
+        const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.12, 0.12, 0.12 },
+                                        dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.12, 0.12, 0.1 }, 0.05 );
+        const double re = 2.5;
+        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
+        const auto lattice = sourceDensityConstants( WeightKind::Logarithmic, dim, c.l0, re );
+        auto h = generateParticles( c );
+        for ( const bool jitter : { false, true } )
+        {
+            if ( jitter )
+            {
+                std::mt19937 rng( 7 );
+                std::uniform_real_distribution<double> d( -0.15 * c.l0, 0.15 * c.l0 );
+                for ( int i = 0; i < h.size(); ++i )
+                    if ( h.type[i] == Fluid )
+                        for ( int a = 0; a < dim; ++a )
+                            h.x[3 * i + a] += d( rng );
+            }
+            auto s = toDevice<mem>( h );
+            NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
+            NeighborList<mem> list;
+            search.build( exec(), s.x, s.n, list );
+            Kokkos::View<double*, mem> n_star( "n_star", s.n ), tilde( "tilde", s.n );
+            numberDensity( exec(), op, s.x, list, n_star, s.n );
+            sourceNumberDensity( exec(), op, s.x, list, tilde, s.n );
+            PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.9, c.density, 0.0 };
+            par.source_n0 = lattice.n0;
+            par.source_scale = lattice.scale;
+            par.source_reference_water = true;
+            PressureAssembly<exec, mem> ppe;
+            const auto& system =
+                ppe.assemble( exec(), op, par, 1.0e-3, s.x, s.type, list, n_star, n_star, n_star, s.n, {}, tilde );
+            const double water = system.source_n0;
+            // The same sum on the host.
+            const auto row_of = test::toHostView( system.row_of );
+            const auto offsets = test::toHostView( list.offsets );
+            const auto neighbors = test::toHostView( list.neighbors );
+            const auto nh = test::toHostView( n_star );
+            const auto th = test::toHostView( tilde );
+            double sum_tilde = 0.0, sum_n = 0.0;
+            int interior = 0;
+            for ( int i = 0; i < h.size(); ++i )
+            {
+                if ( h.type[i] != Fluid || row_of( i ) < 0 )
+                    continue;
+                bool inside = true;
+                for ( int k = offsets( i ); k < offsets( i + 1 ); ++k )
+                {
+                    const int j = neighbors( k );
+                    double r2 = 0.0;
+                    for ( int a = 0; a < 3; ++a )
+                        r2 += ( h.x[3 * j + a] - h.x[3 * i + a] ) * ( h.x[3 * j + a] - h.x[3 * i + a] );
+                    if ( r2 < op.re * op.re && h.type[j] != Dummy && row_of( j ) < 0 )
+                        inside = false;
+                }
+                if ( inside )
+                {
+                    sum_tilde += th( i );
+                    sum_n += nh( i );
+                    ++interior;
+                }
+            }
+            ASSERT_GT( interior, dim == 2 ? 40 : 100 );
+            const double expect = op.n0 * sum_tilde / sum_n;
+            EXPECT_NEAR( water, expect, 1.0e-12 * expect ) << dim << "D, jitter " << jitter;
+            if ( !jitter )
+                EXPECT_NEAR( water, lattice.n0, 1.0e-12 * lattice.n0 ) << dim << "D: the lattice's n~0";
+            else
+                EXPECT_GT( water / lattice.n0, 1.005 ) << dim << "D: n~ / n of the jittered water against the lattice's, "
+                                                     << water / lattice.n0 << " (" << interior << " rows)";
+        }
+    }
+}
+
 TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
 {
     using exec = TypeParam;

@@ -135,6 +135,12 @@ struct PressureParameters
     // source_n0 = 0: the paper's source of n.
     double source_n0 = 0.0;
     double source_scale = 1.0;
+    // method.source_reference = "water" (with the compatible source density; not in the paper): the reference of
+    // the source's density term, n~0, taken from the water itself each step as n0 sum n~*_i / sum n*_i over the
+    // fluid rows with no free-surface neighbor within re: the n~ that a packing of these particles has where
+    // Eq. 4's n is n0. On the lattice it is the lattice's n~0; a disordered packing, whose n~ exceeds n~0 at the
+    // same n (w~ is the more singular weight), then keeps its volume instead of spreading until n~ = n~0.
+    bool source_reference_water = false;
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -150,6 +156,7 @@ struct PressureSystem
     // the value the rows take for a wall particle without an unknown; empty where it is zero.
     Kokkos::View<double*, MemorySpace> surface_p;
     int unknowns = 0;
+    double source_n0 = 0.0; // the source's reference density this step (n0, the lattice's n~0, or the water's)
 };
 
 // Assembles the PPE at the predicted positions x* with their neighbor list (pressure radius, possibly with a
@@ -350,7 +357,11 @@ class PressureAssembly
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
         const bool compatible = par.source_n0 > 0.0;
-        const double source_n0 = compatible ? par.source_n0 : n0;
+        const double source_n0 = compatible && par.source_reference_water
+                                     ? waterReference( space, op, x, type, list, n_star, source_star, weights, unknowns, par.source_n0 )
+                                 : compatible ? par.source_n0
+                                              : n0;
+        _system.source_n0 = source_n0;
         // The compatible source's scale folded into its dt^2 (the paper's: dt itself, the same bits).
         const double source_dt = compatible ? dt / math::sqrt( par.source_scale ) : dt;
         const auto n_source = compatible ? source_star : n_star;
@@ -469,6 +480,44 @@ class PressureAssembly
     }
 
     const system_type& system() const { return _system; }
+
+    // PressureParameters::source_reference_water: n0 sum n~*_i / sum n*_i over the fluid rows (numbered by the
+    // free-surface pass) whose neighbors within re all carry a pressure or are dummies; the lattice's n~0 where
+    // there is none.
+    template <class Operator>
+    double waterReference( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
+                           const int_view& type, const NeighborList<MemorySpace>& list, const double_view& n_star,
+                           const double_view& source_star, const double_view& weights, const int unknowns,
+                           const double lattice_n0 ) const
+    {
+        const auto row_of = _row_of;
+        const auto particle_of = _particle_of;
+        const auto offsets = list.offsets;
+        const auto neighbors = list.neighbors;
+        const bool stored = weights.extent( 0 ) > 0;
+        const WeightKind kind = op.weight;
+        const double re = op.re;
+        const int dim = op.dim;
+        // (a complex sum: the real part n~*, the imaginary part n*)
+        Kokkos::complex<double> sums( 0.0, 0.0 );
+        Kokkos::parallel_reduce(
+            "kmps::ppe::water_reference", Kokkos::RangePolicy<ExecutionSpace>( space, 0, unknowns ),
+            KOKKOS_LAMBDA( const int r, Kokkos::complex<double>& sum ) {
+                const int i = particle_of( r );
+                if ( type( i ) != Fluid )
+                    return;
+                bool interior = true;
+                forEachRowWeight( stored, weights, kind, re, dim, offsets, neighbors, x, i,
+                                  [&]( const int j, const double ) {
+                                      interior = interior && ( type( j ) == Dummy || row_of( j ) >= 0 );
+                                  } );
+                if ( interior )
+                    sum += Kokkos::complex<double>( source_star( i ), n_star( i ) );
+            },
+            sums );
+        // (no interior fluid row: the lattice's)
+        return sums.imag() > 0.0 ? op.n0 * sums.real() / sums.imag() : lattice_n0;
+    }
     std::size_t bytes() const
     {
         return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _row_length.span() +

@@ -77,7 +77,15 @@ MIXED = {"mixed": ["method.source=mixed"],
          "still+mixed": STILL + ["method.surface_threshold=0.9", "method.source=mixed"],
          "still+mixed+n": STILL + ["method.surface_threshold=0.9", "method.source=mixed",
                                    "method.source_density=standard"]}
-ALL_SCHEMES = {**SCHEMES, **STABILISED, **MIXED}
+# Not in the paper, beside the above (the twenty-fifth landing): the still-water preset with the source's reference
+# density taken from the water (method.source_reference = "water"), alone and with the compressibility of
+# MPS-Basic's form at 1e-7 1/Pa; and the stabilised preset with that compressibility.
+WATER = {"still+water": STILL + ["method.surface_threshold=0.9", "method.source_reference=water"],
+         "still+water+alpha": STILL + ["method.surface_threshold=0.9", "method.source_reference=water",
+                                       'method.compressibility="1e-7 1/Pa"'],
+         "still+alpha": STILL + ["method.surface_threshold=0.9", 'method.compressibility="1e-7 1/Pa"'],
+         "stabilised+alpha": ["method.preset=stabilised", 'method.compressibility="1e-7 1/Pa"']}
+ALL_SCHEMES = {**SCHEMES, **STABILISED, **MIXED, **WATER}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
           "surface": "stabilised + corrected + surface options",
@@ -88,7 +96,11 @@ LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weigh
           "stabilised+mixed": "stabilised preset + mixed source",
           "stabilised+mixed+sps": "stabilised + mixed source + SPS",
           "still+mixed": "still-water preset + mixed source",
-          "still+mixed+n": "still-water + mixed source, standard n"}
+          "still+mixed+n": "still-water + mixed source, standard n",
+          "still+water": "still-water preset, the water's reference density",
+          "still+water+alpha": "still-water + water's reference + alpha 1e-7 1/Pa",
+          "still+alpha": "still-water preset + alpha 1e-7 1/Pa",
+          "stabilised+alpha": "stabilised preset + alpha 1e-7 1/Pa"}
 
 
 def run_kmps(kmps, case, out, sets, threads=2):

@@ -214,6 +214,7 @@ class Solver : public SolverBase
             for ( int a = 0; a < c.dim; ++a )
                 par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
         par.dry_wall_hydrostatic = c.dry_wall_hydrostatic;
+        par.source_reference_water = c.source_reference_water;
         if ( c.source_density_compatible )
         {
             par.source_n0 = _source.n0;

@@ -653,6 +653,14 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     else
         in.error( "method.source_density",
                   "unknown choice '" + source_density + "' (use standard or compatible)" );
+    const std::string source_reference = in.string( "method.source_reference", std::string( "lattice" ) );
+    if ( source_reference == "lattice" || source_reference == "water" )
+        c.source_reference_water = source_reference == "water";
+    else
+        in.error( "method.source_reference", "unknown reference '" + source_reference + "' (use lattice or water)" );
+    if ( c.source_reference_water && !c.source_density_compatible )
+        in.error( "method.source_reference", "\"water\" needs method.source_density = \"compatible\" (the "
+                                             "standard density's reference is n0 itself)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
     c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
     c.collision = in.boolean( "method.collision", c.collision );
@@ -1227,6 +1235,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "source_density", c.source_density_compatible ? "compatible" : "standard" },
                                      { "clamp_negative_pressure", c.clamp_negative_pressure },
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
+                                     { "source_reference", c.source_reference_water ? "water" : "lattice" },
                                      { "collision", c.collision },
                                      { "collision_distance", c.collision_distance },
                                      { "wall_collision_distance", c.wall_collision_distance },

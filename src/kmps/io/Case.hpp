@@ -129,6 +129,9 @@ struct Case
     // particles' positions is then the transpose of the gradient that moves them. The free-surface test, the
     // Laplacian and the gradient keep Eq. 4's n and w.
     bool source_density_compatible = false;
+    // method.source_reference (with the compatible density; not in the paper): "lattice" (the default), n~0 of the
+    // lattice; "water", n~0 taken each step from the interior water, n0 sum n~* / sum n* (PressurePoisson.hpp).
+    bool source_reference_water = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
     bool collision = true;
