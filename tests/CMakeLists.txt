@@ -57,7 +57,7 @@ add_test(NAME validation_front
 # perturbations of the Courant number and the CG tolerance, README, The mixed source)
 add_test(NAME validation_oscillation
          COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25
-                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0)
+                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-water 10.0 3.0)
 add_test(NAME validation_front_stabilised
          COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
 add_test(NAME validation_still_water

@@ -305,7 +305,8 @@ def plot_front_against_area(table, schemes, path):
 
 def cmd_oscillation(args, runs=None):
     if runs is None:
-        schemes = ("standard", "log+eq7", "stabilised") + (("stabilised+mixed",) if args.min_ratio_mixed else ())
+        schemes = ("standard", "log+eq7", "stabilised") + (("stabilised+mixed",) if args.min_ratio_mixed else ()) + \
+                  (("still+water+alpha",) if args.min_ratio_water else ())
         runs = {s: dam_break(args.kmps, args.out, s, T_PRESSURE) for s in schemes}
     # Schemes are compared over the time they all ran (a blown-up run stops early).
     t_common = min(read_csv(os.path.join(run, "probes.csv"))["t"][-1] for run in runs.values())
@@ -325,7 +326,7 @@ def cmd_oscillation(args, runs=None):
             print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in values.items()))
     ok = True
     for scheme, limit in (("log+eq7", args.min_ratio), ("stabilised", args.min_ratio_stabilised),
-                          ("stabilised+mixed", args.min_ratio_mixed)):
+                          ("stabilised+mixed", args.min_ratio_mixed), ("still+water+alpha", args.min_ratio_water)):
         if "standard" not in table or scheme not in table:
             continue
         for pr in ("floor_particle", "wall_particle"):
@@ -654,6 +655,10 @@ def main():
     ap.add_argument("--min-ratio-mixed", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
                     help="oscillation: also run the stabilised preset with the mixed source and require these "
                          "ratios standard / it at the floor and wall particles")
+    ap.add_argument("--min-ratio-water", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
+                    help="oscillation: also run the still-water preset with the water's reference density and the "
+                         "compressibility 1e-7 1/Pa and require these ratios standard / it at the floor and wall "
+                         "particles")
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)
     ap.add_argument("--max-still", type=float, default=None)
