@@ -75,8 +75,14 @@ if(Kokkos_ENABLE_OPENMP)
   # the still-water preset's own passes (dry walls, surface pressure, compatible source) on the same dam break
   add_test(NAME cross_backend_still_preset COMMAND ${cross} ${validation_out}/cross_still steps serial 1 openmp 2 1e-10
                                                    10 --set method.preset=still_water --set method.surface_threshold=0.9)
+  # the water's reference density (a reduction over the rows) with alpha
+  add_test(NAME cross_backend_water_reference COMMAND ${cross} ${validation_out}/cross_water steps serial 1 openmp 2
+                                                      1e-10 10 --set method.preset=still_water
+                                                      --set method.surface_threshold=0.9
+                                                      --set method.source_reference=water
+                                                      "--set" "method.compressibility=\"1e-7 1/Pa\"")
   set_tests_properties(cross_backend_10_steps cross_backend_front cross_backend_still_preset
-                       PROPERTIES LABELS validation PROCESSORS 2)
+                       cross_backend_water_reference PROPERTIES LABELS validation PROCESSORS 2)
 endif()
 
 # `kmps bench` and `kmps run --steps` as a smoke test only: no timing is checked.
