@@ -57,7 +57,7 @@ add_test(NAME validation_front
 # perturbations of the Courant number and the CG tolerance, README, The mixed source)
 add_test(NAME validation_oscillation
          COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25
-                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-water 10.0 3.0)
+                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-water 10.0 2.5)
 add_test(NAME validation_front_stabilised
          COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
 add_test(NAME validation_still_water
@@ -80,7 +80,8 @@ if(Kokkos_ENABLE_OPENMP)
                                                       1e-10 10 --set method.preset=still_water
                                                       --set method.surface_threshold=0.9
                                                       --set method.source_reference=water
-                                                      "--set" "method.compressibility=\"1e-7 1/Pa\"")
+                                                      "--set" "method.compressibility=\"1e-7 1/Pa\""
+                                                      --set method.compressibility_walls=false)
   set_tests_properties(cross_backend_10_steps cross_backend_front cross_backend_still_preset
                        cross_backend_water_reference PROPERTIES LABELS validation PROCESSORS 2)
 endif()

@@ -314,6 +314,11 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     const auto water = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=water" } );
     EXPECT_TRUE( water.source_reference_water );
     EXPECT_TRUE( kmps::readCaseText( kmps::resolvedCaseToml( water ), "resolved" ).source_reference_water );
+    EXPECT_TRUE( water.compressibility_walls );
+    const auto fluid_alpha = kmps::readCase( still_path, { "method.compressibility=\"1e-7 1/Pa\"",
+                                                            "method.compressibility_walls=false" } );
+    EXPECT_FALSE( fluid_alpha.compressibility_walls );
+    EXPECT_FALSE( kmps::readCaseText( kmps::resolvedCaseToml( fluid_alpha ), "resolved" ).compressibility_walls );
     EXPECT_FALSE( kmps::readCase( still_path, { "method.preset=still_water", "method.source_density=standard" } )
                       .source_density_compatible );
     const std::string still_toml = kmps::resolvedCaseToml( still );

@@ -339,6 +339,64 @@ TYPED_TEST( PressureSolve, WaterReferenceDensity )
     }
 }
 
+// method.compressibility (alpha, MPS-Basic's form) adds alpha / dt^2 to the diagonal of every row;
+// method.compressibility_walls = false to the fluid's rows only: the wall rows are then the incompressible ones to
+// the bit, the fluid rows the same as with alpha on every row, and the off-diagonals and sources never change.
+TYPED_TEST( PressureSolve, CompressibilityOnTheFluidRowsOnly )
+{
+    using exec = TypeParam;
+    using mem = test::Memory<exec>;
+    const Case c = test::stillTank( 2, Vec3{ 0.2, 0.15, 0.0 }, Vec3{ 0.2, 0.1, 0.0 }, 0.05 );
+    const auto h = generateParticles( c );
+    auto s = toDevice<mem>( h );
+    NeighborSearch<exec, mem> search( domainBox( c ), 2, 2.5 * c.l0 );
+    NeighborList<mem> list;
+    search.build( exec(), s.x, s.n, list );
+    const Operator op = makeOperator( WeightKind::Logarithmic, 2, c.l0, 2.5 );
+    Kokkos::View<double*, mem> n_star( "n_star", s.n );
+    numberDensity( exec(), op, s.x, list, n_star, s.n );
+    const double dt = 1.0e-3, alpha = 1.0e-7;
+    struct Rows
+    {
+        std::vector<int> row_map, entries, particle;
+        std::vector<double> values, b;
+    };
+    auto assemble = [&]( const double compressibility, const bool walls ) {
+        PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.9, c.density, compressibility };
+        par.compressibility_walls = walls;
+        PressureAssembly<exec, mem> ppe;
+        const auto& system = ppe.assemble( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
+        auto copy = [&]( const auto& v ) {
+            const auto m = test::toHostView( v );
+            return std::vector<typename std::decay_t<decltype( m )>::non_const_value_type>( m.data(), m.data() + m.extent( 0 ) );
+        };
+        Rows rows{ copy( system.A.graph.row_map ), copy( system.A.graph.entries ), {}, copy( system.A.values ),
+                   copy( system.b ) };
+        rows.particle = copy( Kokkos::subview( system.particle_of, Kokkos::make_pair( 0, system.unknowns ) ) );
+        return rows;
+    };
+    const Rows none = assemble( 0.0, true ), all = assemble( alpha, true ), fluid = assemble( alpha, false );
+    ASSERT_EQ( none.row_map, all.row_map );
+    ASSERT_EQ( none.row_map, fluid.row_map );
+    EXPECT_EQ( none.entries, fluid.entries );
+    EXPECT_EQ( none.b, all.b );
+    EXPECT_EQ( none.b, fluid.b );
+    int fluid_rows = 0, wall_rows = 0;
+    for ( std::size_t r = 0; r + 1 < none.row_map.size(); ++r )
+    {
+        const bool is_fluid = h.type[none.particle[r]] == Fluid;
+        ( is_fluid ? fluid_rows : wall_rows ) += 1;
+        for ( int k = none.row_map[r]; k < none.row_map[r + 1]; ++k )
+        {
+            const bool diagonal = k == none.row_map[r]; // the diagonal first
+            EXPECT_EQ( all.values[k], diagonal ? none.values[k] + alpha / ( dt * dt ) : none.values[k] ) << r;
+            EXPECT_EQ( fluid.values[k], diagonal && is_fluid ? all.values[k] : none.values[k] ) << r;
+        }
+    }
+    EXPECT_GT( fluid_rows, 50 );
+    EXPECT_GT( wall_rows, 20 );
+}
+
 TYPED_TEST( PressureSolve, HydrostaticLaplacianMakesRestAnExactSolution )
 {
     using exec = TypeParam;

@@ -2,7 +2,7 @@
 // Stage 3, the pressure Poisson equation. With A = -(1/rho0) <lap>  (Eq. 6 at the pressure radius), each
 // pressure unknown i (fluid or wall, not on the free surface) has the row
 //     (2d / (n0 lambda rho0)) sum_j w_ij (p_i - p_j) + (alpha / dt^2) p_i = S_i
-// where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
+// where S_i is the source below, alpha the optional compressibility (optionally on the fluid's rows only), and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
 // particles have p = 0 and no row. The matrix is symmetric positive definite. Options beside the paper
 // (PressureParameters): wall particles beside the free surface have p = 0 too; rows with a free-surface
@@ -141,6 +141,10 @@ struct PressureParameters
     // Eq. 4's n is n0. On the lattice it is the lattice's n~0; a disordered packing, whose n~ exceeds n~0 at the
     // same n (w~ is the more singular weight), then keeps its volume instead of spreading until n~ = n~0.
     bool source_reference_water = false;
+    // method.compressibility_walls = false (not in the paper): alpha on the fluid's rows only. A wall particle's
+    // number density changes only as fluid comes closer, so the compression alpha p / gamma that the diagonal
+    // term asks of every row at rest cannot be the wall's own; true: alpha on every row (MPS-Basic's).
+    bool compressibility_walls = true;
 };
 
 template <class ExecutionSpace, class MemorySpace>
@@ -353,6 +357,7 @@ class PressureAssembly
         const int dim = op.dim;
         const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
         const double diag_shift = par.compressibility / ( dt * dt );
+        const bool compress_walls = par.compressibility_walls;
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
@@ -400,7 +405,7 @@ class PressureAssembly
                                                  if ( r2 < re2 )
                                                      term( j, w_ij );
                                              } );
-                double diagonal = diag + diag_shift;
+                double diagonal = diag + ( compress_walls || type( i ) == Fluid ? diag_shift : 0.0 );
                 const double gamma_i = surface_density_term || !surface_neighbor ? gamma : 0.0;
                 double rhs = source == SourceKind::Standard
                                  ? standardSource( n_source( i ), source_n0, source_dt )

@@ -79,12 +79,15 @@ MIXED = {"mixed": ["method.source=mixed"],
                                    "method.source_density=standard"]}
 # Not in the paper, beside the above (the twenty-fifth landing): the still-water preset with the source's reference
 # density taken from the water (method.source_reference = "water"), alone and with the compressibility of
-# MPS-Basic's form at 1e-7 1/Pa; and the stabilised preset with that compressibility.
+# MPS-Basic's form at 1e-7 1/Pa on the fluid's rows (method.compressibility_walls = false) and on every row; the
+# still-water and the stabilised presets with that compressibility on every row.
+ALPHA = 'method.compressibility="1e-7 1/Pa"'
 WATER = {"still+water": STILL + ["method.surface_threshold=0.9", "method.source_reference=water"],
-         "still+water+alpha": STILL + ["method.surface_threshold=0.9", "method.source_reference=water",
-                                       'method.compressibility="1e-7 1/Pa"'],
-         "still+alpha": STILL + ["method.surface_threshold=0.9", 'method.compressibility="1e-7 1/Pa"'],
-         "stabilised+alpha": ["method.preset=stabilised", 'method.compressibility="1e-7 1/Pa"']}
+         "still+water+alpha": STILL + ["method.surface_threshold=0.9", "method.source_reference=water", ALPHA,
+                                       "method.compressibility_walls=false"],
+         "still+water+alpha-walls": STILL + ["method.surface_threshold=0.9", "method.source_reference=water", ALPHA],
+         "still+alpha": STILL + ["method.surface_threshold=0.9", ALPHA],
+         "stabilised+alpha": ["method.preset=stabilised", ALPHA]}
 ALL_SCHEMES = {**SCHEMES, **STABILISED, **MIXED, **WATER}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
@@ -98,7 +101,8 @@ LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weigh
           "still+mixed": "still-water preset + mixed source",
           "still+mixed+n": "still-water + mixed source, standard n",
           "still+water": "still-water preset, the water's reference density",
-          "still+water+alpha": "still-water + water's reference + alpha 1e-7 1/Pa",
+          "still+water+alpha": "still-water + water's reference + fluid's alpha 1e-7 1/Pa",
+          "still+water+alpha-walls": "still-water + water's reference + alpha 1e-7 1/Pa, every row",
           "still+alpha": "still-water preset + alpha 1e-7 1/Pa",
           "stabilised+alpha": "stabilised preset + alpha 1e-7 1/Pa"}
 
@@ -657,8 +661,8 @@ def main():
                          "ratios standard / it at the floor and wall particles")
     ap.add_argument("--min-ratio-water", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
                     help="oscillation: also run the still-water preset with the water's reference density and the "
-                         "compressibility 1e-7 1/Pa and require these ratios standard / it at the floor and wall "
-                         "particles")
+                         "compressibility 1e-7 1/Pa on the fluid's rows and require these ratios standard / it at the "
+                         "floor and wall particles")
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)
     ap.add_argument("--max-still", type=float, default=None)

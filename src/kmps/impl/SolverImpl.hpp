@@ -215,6 +215,7 @@ class Solver : public SolverBase
                 par.surface_head[a] = 0.5 * c.l0 * c.density * c.gravity[a];
         par.dry_wall_hydrostatic = c.dry_wall_hydrostatic;
         par.source_reference_water = c.source_reference_water;
+        par.compressibility_walls = c.compressibility_walls;
         if ( c.source_density_compatible )
         {
             par.source_n0 = _source.n0;

@@ -663,6 +663,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
                                              "standard density's reference is n0 itself)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
     c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
+    c.compressibility_walls = in.boolean( "method.compressibility_walls", c.compressibility_walls );
     c.collision = in.boolean( "method.collision", c.collision );
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
     c.wall_collision_distance = in.number( "method.wall_collision_distance", c.collision_distance );
@@ -1235,6 +1236,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "source_density", c.source_density_compatible ? "compatible" : "standard" },
                                      { "clamp_negative_pressure", c.clamp_negative_pressure },
                                      { "compressibility", withUnit( c.compressibility, "1/Pa" ) },
+                                     { "compressibility_walls", c.compressibility_walls },
                                      { "source_reference", c.source_reference_water ? "water" : "lattice" },
                                      { "collision", c.collision },
                                      { "collision_distance", c.collision_distance },

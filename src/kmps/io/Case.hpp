@@ -134,6 +134,9 @@ struct Case
     bool source_reference_water = false;
     bool clamp_negative_pressure = true;
     double compressibility = 0.0; // [1/Pa]
+    // method.compressibility_walls (not in the paper; default true, MPS-Basic's): false puts alpha on the fluid's
+    // rows only, not on the wall particles' (PressurePoisson.hpp).
+    bool compressibility_walls = true;
     bool collision = true;
     double collision_distance = 0.5; // in l0
     // In l0, against a wall or dummy particle (the case reader's default: collision_distance). In 3D a fluid

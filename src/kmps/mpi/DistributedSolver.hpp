@@ -195,7 +195,8 @@ class DistributedSolver : public SolverBase
         countHalo( sizeof( double ) );
 
         // 3. The PPE rows of the owned unknowns, Eq. 7's source, the distributed scaled CG from p^k.
-        const PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility };
+        PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility };
+        par.compressibility_walls = c.compressibility_walls;
         DistributedPressureSystem<ExecutionSpace, memory> system;
         double_view b, x;
         timed( _times.assembly, [&] {
