@@ -63,10 +63,14 @@ add_test(NAME validation_front_stabilised
 add_test(NAME validation_still_water
          COMMAND ${validate} stillwater --out ${validation_out}/still_water --min-gain 1.5 --max-bottom-sd 0.03
          --max-surface-early 0.02 --max-still 0.005 --max-still-bottom 0.005)
+# the still-water preset with the water's reference and the fluid's alpha in the 3D tank at 10 layers, where alpha on
+# every row grows (26 mm/s at 2 s, 4.6x)
+add_test(NAME validation_still_water_3d
+         COMMAND ${validate} stillwater3d --out ${validation_out}/still_water_3d --max-still 0.005 --max-growth 1.5)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
 set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d validation_front_stabilised
-                     validation_still_water PROPERTIES LABELS validation PROCESSORS 2)
+                     validation_still_water validation_still_water_3d PROPERTIES LABELS validation PROCESSORS 2)
 
 set(cross ${CMAKE_CURRENT_SOURCE_DIR}/validation/cross_backend.sh $<TARGET_FILE:kmps_cli>)
 if(Kokkos_ENABLE_OPENMP)

@@ -9,6 +9,8 @@
                                                                  2D still water to t = 2 s, paper vs stabilised
     validate.py volume      RUN_DIR                              number density and fluid count drift
     validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
+    validate.py stillwater3d --kmps BIN --out DIR [--schemes S] [--max-still V] [--max-growth G]
+                                                                 3D still water (10 layers) to t = 2 s
     validate.py all         --kmps BIN --out DIR --figures DIR   everything above, with PNG plots
     validate.py spread      --kmps BIN --out DIR                 the oscillation metric under small perturbations
 
@@ -490,6 +492,36 @@ def cmd_stillwater(args):
     return ok, series
 
 
+def cmd_stillwater3d(args):
+    """3D still water (`still_water_3d.toml`, H = 0.2 m, 10 layers) to t = 2 s for each of --schemes (default the
+    still-water preset with the water's reference and the fluid's alpha): the RMS speed at 2 s and its means over
+    0.5-1 s and 1.5-2 s, the bottom error. --max-still: the RMS speed at 2 s and over 1.5-2 s at most this [m/s];
+    --max-growth: the 1.5-2 s mean over the 0.5-1 s mean at most this."""
+    schemes = ("still+water+alpha",) if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
+    ok, series = True, {}
+    for name in schemes:
+        run = run_kmps(args.kmps, os.path.join(CASES, "still_water_3d.toml"),
+                       os.path.join(args.out, f"still_water_3d_{name}"),
+                       ALL_SCHEMES.get(name, STILL_SCHEMES.get(name)) +
+                       ['time.end="2 s"', 'output.interval="0.05 s"', "output.surface=false"])
+        r = still_water_series(run, 0.2, 0.02, 2)
+        series[name] = r
+        late = r[r[:, 0] >= 0.5 - 1e-9]
+        first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
+        last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+        growth = last / first if first > 0.0 else 0.0
+        print(f"still water 3D {name}: RMS speed at 2 s {1000 * r[-1, 1]:.2f} mm/s (mean 0.5-1 s {1000 * first:.2f},"
+              f" 1.5-2 s {1000 * last:.2f}, growth {growth:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
+              f" sd {100 * late[:, 2].std():.2f} % (t >= 0.5 s)")
+        if args.max_still is not None and max(r[-1, 1], last) > args.max_still:
+            print(f"FAIL: {name}'s RMS speed at 2 s or over 1.5-2 s above {1000 * args.max_still:.0f} mm/s")
+            ok = False
+        if args.max_growth is not None and growth > args.max_growth:
+            print(f"FAIL: {name}'s motion grew {growth:.2f}x from 0.5-1 s to 1.5-2 s (limit {args.max_growth})")
+            ok = False
+    return ok, series
+
+
 def plot_still_water(series, path):
     import matplotlib
 
@@ -645,7 +677,7 @@ def cmd_all(args):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "stillwater", "volume", "all",
-                                        "front3d", "spread"])
+                                        "front3d", "spread", "stillwater3d"])
     ap.add_argument("run", nargs="?", help="run directory (volume)")
     ap.add_argument("--kmps", default=os.path.join(TOP, "build", "bin", "kmps"))
     ap.add_argument("--out", default=os.path.join(TOP, "output", "validation"))
@@ -668,11 +700,12 @@ def main():
     ap.add_argument("--max-still", type=float, default=None)
     ap.add_argument("--max-still-bottom", type=float, default=None)
     ap.add_argument("--max-bottom-sd", type=float, default=None)
+    ap.add_argument("--max-growth", type=float, default=None)
     ap.add_argument("--3d", dest="three_d", action="store_true")
     args = ap.parse_args()
     ok, _ = {"front": cmd_front, "oscillation": cmd_oscillation, "hydrostatic": cmd_hydrostatic,
              "stillwater": cmd_stillwater, "volume": cmd_volume, "all": cmd_all,
-             "front3d": cmd_front3d, "spread": cmd_spread}[args.command](args)
+             "front3d": cmd_front3d, "spread": cmd_spread, "stillwater3d": cmd_stillwater3d}[args.command](args)
     sys.exit(0 if ok else 1)
 
 
