@@ -8,6 +8,7 @@
 #include <Kokkos_Core.hpp>
 #include <gtest/gtest.h>
 
+#include <random>
 #include <string>
 
 namespace kmps::test
@@ -78,6 +79,18 @@ inline Case stillTank( const int dim, const Vec3& tank, const Vec3& water, const
     box.hi = water;
     c.water = { box };
     return c;
+}
+
+// Moves every fluid particle of h by a uniform random amount in [-amplitude, amplitude] along each of dim axes
+// (std::mt19937 of `seed`, in particle then axis order).
+inline void jitterFluid( HostParticles& h, const int dim, const double amplitude, const unsigned seed )
+{
+    std::mt19937 rng( seed );
+    std::uniform_real_distribution<double> d( -amplitude, amplitude );
+    for ( int i = 0; i < h.size(); ++i )
+        if ( h.type[i] == Fluid )
+            for ( int a = 0; a < dim; ++a )
+                h.x[3 * i + a] += d( rng );
 }
 
 // Particles of a host set on the device, with their neighbor list for radius re_over_l0 * l0; the neighbor grid

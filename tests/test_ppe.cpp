@@ -101,6 +101,29 @@ TEST( Source, LimitsOfEq7 )
     EXPECT_NEAR( improvedSource( ns, nk, np, n0, 0.5, 0.05, dt ), expect, 1.0e-9 * std::abs( expect ) );
 }
 
+// A case's particles h on the device with their neighbor list at re l0 (the case's box), the log weight's operator
+// there and n* of the particles as they stand.
+template <class ExecutionSpace>
+struct WithDensity
+{
+    Particles<test::Memory<ExecutionSpace>> s;
+    NeighborList<test::Memory<ExecutionSpace>> list;
+    Operator op;
+    Kokkos::View<double*, test::Memory<ExecutionSpace>> n_star;
+};
+
+template <class ExecutionSpace>
+WithDensity<ExecutionSpace> withDensity( const Case& c, const HostParticles& h, const int dim, const double re )
+{
+    using mem = test::Memory<ExecutionSpace>;
+    WithDensity<ExecutionSpace> d{ toDevice<mem>( h ), {}, makeOperator( WeightKind::Logarithmic, dim, c.l0, re ), {} };
+    NeighborSearch<ExecutionSpace, mem> search( domainBox( c ), dim, re * c.l0 );
+    search.build( ExecutionSpace(), d.s.x, d.s.n, d.list );
+    d.n_star = Kokkos::View<double*, mem>( "n_star", d.s.n );
+    numberDensity( ExecutionSpace(), d.op, d.s.x, d.list, d.n_star, d.s.n );
+    return d;
+}
+
 template <class ExecutionSpace>
 class PressureSolve : public ::testing::Test
 {
@@ -269,26 +292,14 @@ TYPED_TEST( PressureSolve, WaterReferenceDensity )
         const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.2, 0.15, 0.0 } : Vec3{ 0.12, 0.12, 0.12 },
                                         dim == 2 ? Vec3{ 0.2, 0.1, 0.0 } : Vec3{ 0.12, 0.12, 0.1 }, 0.05 );
         const double re = 2.5;
-        const Operator op = makeOperator( WeightKind::Logarithmic, dim, c.l0, re );
         const auto lattice = sourceDensityConstants( WeightKind::Logarithmic, dim, c.l0, re );
         auto h = generateParticles( c );
         for ( const bool jitter : { false, true } )
         {
             if ( jitter )
-            {
-                std::mt19937 rng( 7 );
-                std::uniform_real_distribution<double> d( -0.15 * c.l0, 0.15 * c.l0 );
-                for ( int i = 0; i < h.size(); ++i )
-                    if ( h.type[i] == Fluid )
-                        for ( int a = 0; a < dim; ++a )
-                            h.x[3 * i + a] += d( rng );
-            }
-            auto s = toDevice<mem>( h );
-            NeighborSearch<exec, mem> search( domainBox( c ), dim, re * c.l0 );
-            NeighborList<mem> list;
-            search.build( exec(), s.x, s.n, list );
-            Kokkos::View<double*, mem> n_star( "n_star", s.n ), tilde( "tilde", s.n );
-            numberDensity( exec(), op, s.x, list, n_star, s.n );
+                test::jitterFluid( h, dim, 0.15 * c.l0, 7 );
+            const auto [s, list, op, n_star] = withDensity<exec>( c, h, dim, re );
+            Kokkos::View<double*, mem> tilde( "tilde", s.n );
             sourceNumberDensity( exec(), op, s.x, list, tilde, s.n );
             PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.9, c.density, 0.0 };
             par.source_n0 = lattice.n0;
@@ -333,8 +344,9 @@ TYPED_TEST( PressureSolve, WaterReferenceDensity )
             if ( !jitter )
                 EXPECT_NEAR( water, lattice.n0, 1.0e-12 * lattice.n0 ) << dim << "D: the lattice's n~0";
             else
-                EXPECT_GT( water / lattice.n0, 1.005 ) << dim << "D: n~ / n of the jittered water against the lattice's, "
-                                                     << water / lattice.n0 << " (" << interior << " rows)";
+                EXPECT_GT( water / lattice.n0, 1.005 )
+                    << dim << "D: n~ / n of the jittered water against the lattice's, " << water / lattice.n0 << " ("
+                    << interior << " rows)";
         }
     }
 }
@@ -348,13 +360,7 @@ TYPED_TEST( PressureSolve, CompressibilityOnTheFluidRowsOnly )
     using mem = test::Memory<exec>;
     const Case c = test::stillTank( 2, Vec3{ 0.2, 0.15, 0.0 }, Vec3{ 0.2, 0.1, 0.0 }, 0.05 );
     const auto h = generateParticles( c );
-    auto s = toDevice<mem>( h );
-    NeighborSearch<exec, mem> search( domainBox( c ), 2, 2.5 * c.l0 );
-    NeighborList<mem> list;
-    search.build( exec(), s.x, s.n, list );
-    const Operator op = makeOperator( WeightKind::Logarithmic, 2, c.l0, 2.5 );
-    Kokkos::View<double*, mem> n_star( "n_star", s.n );
-    numberDensity( exec(), op, s.x, list, n_star, s.n );
+    const auto d = withDensity<exec>( c, h, 2, 2.5 ); // (no structured binding: the lambda below captures it)
     const double dt = 1.0e-3, alpha = 1.0e-7;
     struct Rows
     {
@@ -365,10 +371,12 @@ TYPED_TEST( PressureSolve, CompressibilityOnTheFluidRowsOnly )
         PressureParameters par{ SourceKind::Improved, 0.5, 0.05, 0.9, c.density, compressibility };
         par.compressibility_walls = walls;
         PressureAssembly<exec, mem> ppe;
-        const auto& system = ppe.assemble( exec(), op, par, dt, s.x, s.type, list, n_star, n_star, n_star, s.n );
+        const auto& system =
+            ppe.assemble( exec(), d.op, par, dt, d.s.x, d.s.type, d.list, d.n_star, d.n_star, d.n_star, d.s.n );
         auto copy = [&]( const auto& v ) {
             const auto m = test::toHostView( v );
-            return std::vector<typename std::decay_t<decltype( m )>::non_const_value_type>( m.data(), m.data() + m.extent( 0 ) );
+            using value = typename std::decay_t<decltype( m )>::non_const_value_type;
+            return std::vector<value>( m.data(), m.data() + m.extent( 0 ) );
         };
         Rows rows{ copy( system.A.graph.row_map ), copy( system.A.graph.entries ), {}, copy( system.A.values ),
                    copy( system.b ) };
@@ -562,12 +570,7 @@ TYPED_TEST( PressureSolve, ScaledCGMatchesEigenOnTheSameMatrix )
         const Case c = test::stillTank( dim, dim == 2 ? Vec3{ 0.3, 0.3, 0.0 } : Vec3{ 0.12, 0.12, 0.15 },
                                         dim == 2 ? Vec3{ 0.3, 0.2, 0.0 } : Vec3{ 0.12, 0.12, 0.1 }, 0.1 );
         auto h = generateParticles( c );
-        std::mt19937 rng( 11 );
-        std::uniform_real_distribution<double> jitter( -0.08 * c.l0, 0.08 * c.l0 );
-        for ( int i = 0; i < h.size(); ++i )
-            if ( h.type[i] == Fluid )
-                for ( int d = 0; d < dim; ++d )
-                    h.x[3 * i + d] += jitter( rng );
+        test::jitterFluid( h, dim, 0.08 * c.l0, 11 );
         auto s = toDevice<mem>( h );
         NeighborSearch<exec, mem> search( domainBox( c ), dim, 2.0 * c.l0 );
         NeighborList<mem> list;
