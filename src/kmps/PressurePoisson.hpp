@@ -2,7 +2,7 @@
 // Stage 3, the pressure Poisson equation. With A = -(1/rho0) <lap>  (Eq. 6 at the pressure radius), each
 // pressure unknown i (fluid or wall, not on the free surface) has the row
 //     (2d / (n0 lambda rho0)) sum_j w_ij (p_i - p_j) + (alpha / dt^2) p_i = S_i
-// where S_i is the source below, alpha the optional compressibility (optionally on the fluid's rows only), and the sum runs over the neighbors that
+// where S_i is the source below, alpha the optional compressibility, and the sum runs over the neighbors that
 // carry a pressure (fluid and wall); a surface neighbor has p_j = 0. Surface particles (n* < beta_s n0) and dummy
 // particles have p = 0 and no row. The matrix is symmetric positive definite. Options beside the paper
 // (PressureParameters): wall particles beside the free surface have p = 0 too; rows with a free-surface
@@ -362,10 +362,11 @@ class PressureAssembly
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
         const bool compatible = par.source_n0 > 0.0;
-        const double source_n0 = compatible && par.source_reference_water
-                                     ? waterReference( space, op, x, type, list, n_star, source_star, weights, unknowns, par.source_n0 )
-                                 : compatible ? par.source_n0
-                                              : n0;
+        const double source_n0 =
+            compatible && par.source_reference_water
+                ? waterReference( space, op, x, type, list, n_star, source_star, weights, unknowns, par.source_n0 )
+            : compatible ? par.source_n0
+                         : n0;
         _system.source_n0 = source_n0;
         // The compatible source's scale folded into its dt^2 (the paper's: dt itself, the same bits).
         const double source_dt = compatible ? dt / math::sqrt( par.source_scale ) : dt;
@@ -490,8 +491,9 @@ class PressureAssembly
     // free-surface pass) whose neighbors within re all carry a pressure or are dummies; the lattice's n~0 where
     // there is none.
     template <class Operator>
-    double waterReference( const ExecutionSpace& space, const Operator& op, const Kokkos::View<double* [3], MemorySpace>& x,
-                           const int_view& type, const NeighborList<MemorySpace>& list, const double_view& n_star,
+    double waterReference( const ExecutionSpace& space, const Operator& op,
+                           const Kokkos::View<double* [3], MemorySpace>& x, const int_view& type,
+                           const NeighborList<MemorySpace>& list, const double_view& n_star,
                            const double_view& source_star, const double_view& weights, const int unknowns,
                            const double lattice_n0 ) const
     {
