@@ -357,7 +357,7 @@ class PressureAssembly
         const int dim = op.dim;
         const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
         const double diag_shift = par.compressibility / ( dt * dt );
-        const bool compress_walls = par.compressibility_walls;
+        const bool fluid_only_shift = !par.compressibility_walls && diag_shift > 0.0;
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
@@ -406,7 +406,9 @@ class PressureAssembly
                                                  if ( r2 < re2 )
                                                      term( j, w_ij );
                                              } );
-                double diagonal = diag + ( compress_walls || type( i ) == Fluid ? diag_shift : 0.0 );
+                double diagonal = diag + diag_shift;
+                if ( fluid_only_shift && type( i ) != Fluid )
+                    diagonal = diag; // (method.compressibility_walls = false: no alpha on a wall row)
                 const double gamma_i = surface_density_term || !surface_neighbor ? gamma : 0.0;
                 double rhs = source == SourceKind::Standard
                                  ? standardSource( n_source( i ), source_n0, source_dt )
