@@ -428,6 +428,14 @@ def still_water_series(run, depth, l0, vertical):
     return np.array(rows[1:])  # frame 0 is the initial state (p = 0)
 
 
+def still_water_means(r):
+    """Of a still_water_series: the frames from t = 0.5 s, and the mean RMS speed over 0.5-1 s and over 1.5-2 s."""
+    late = r[r[:, 0] >= 0.5 - 1e-9]
+    first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
+    last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+    return late, first, last
+
+
 # The eighteenth landing's options (tests/validation/HISTORY.md, Still water), on the surface scheme with the fifteenth landing's two
 # shifting options: a fluid at rest an exact solution of the step, the free surface's pressure at the water's.
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
@@ -454,9 +462,7 @@ def cmd_stillwater(args):
                        sets + ['time.end="2 s"', 'output.interval="0.05 s"', "output.surface=false"])
         r = still_water_series(run, 0.3, 0.012, 1)
         series[name] = r
-        late = r[r[:, 0] >= 0.5 - 1e-9]
-        first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
-        last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+        late, first, last = still_water_means(r)
         print(f"still water 2D {name:11s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
               f" 1.5-2 s {1000 * last:.1f}, growth {last / first:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
               f" sd {100 * late[:, 2].std():.2f} %; depth profile {100 * late[:, 3].mean():.2f} % RMS;"
@@ -468,19 +474,17 @@ def cmd_stillwater(args):
     if args.min_gain is not None and gain < args.min_gain:
         print(f"FAIL: the stabilised preset is not {args.min_gain}x stiller than the paper's scheme")
         ok = False
-    r = series["surface"]
-    early = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
+    early = still_water_means(series["surface"])[1]
     if args.max_surface_early is not None and early > args.max_surface_early:
         print(f"FAIL: the surface scheme's RMS speed over 0.5-1 s {1000 * early:.1f} mm/s above"
               f" {1000 * args.max_surface_early:.0f} mm/s")
         ok = False
     r = series["still"]
-    last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+    late, _, last = still_water_means(r)
     if args.max_still is not None and max(r[-1, 1], last) > args.max_still:
         print(f"FAIL: the still-water scheme's RMS speed at 2 s {1000 * r[-1, 1]:.1f} mm/s or over 1.5-2 s"
               f" {1000 * last:.1f} mm/s above {1000 * args.max_still:.0f} mm/s")
         ok = False
-    late = r[r[:, 0] >= 0.5 - 1e-9]
     if args.max_still_bottom is not None and max(abs(late[:, 2].mean()), late[:, 2].std()) > args.max_still_bottom:
         print(f"FAIL: the still-water scheme's bottom error {100 * late[:, 2].mean():+.2f} % sd"
               f" {100 * late[:, 2].std():.2f} % beyond {100 * args.max_still_bottom:.1f} %")
@@ -499,16 +503,16 @@ def cmd_stillwater3d(args):
     --max-growth: the 1.5-2 s mean over the 0.5-1 s mean at most this."""
     schemes = ("still+water+alpha",) if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
     ok, series = True, {}
+    unknown = [name for name in schemes if name not in ALL_SCHEMES]
+    if unknown:
+        sys.exit(f"validate.py stillwater3d: unknown scheme {', '.join(unknown)} (use {', '.join(ALL_SCHEMES)})")
     for name in schemes:
         run = run_kmps(args.kmps, os.path.join(CASES, "still_water_3d.toml"),
                        os.path.join(args.out, f"still_water_3d_{name}"),
-                       ALL_SCHEMES.get(name, STILL_SCHEMES.get(name)) +
-                       ['time.end="2 s"', 'output.interval="0.05 s"', "output.surface=false"])
+                       ALL_SCHEMES[name] + ['time.end="2 s"', 'output.interval="0.05 s"', "output.surface=false"])
         r = still_water_series(run, 0.2, 0.02, 2)
         series[name] = r
-        late = r[r[:, 0] >= 0.5 - 1e-9]
-        first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
-        last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+        late, first, last = still_water_means(r)
         growth = last / first if first > 0.0 else 0.0
         print(f"still water 3D {name}: RMS speed at 2 s {1000 * r[-1, 1]:.2f} mm/s (mean 0.5-1 s {1000 * first:.2f},"
               f" 1.5-2 s {1000 * last:.2f}, growth {growth:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
