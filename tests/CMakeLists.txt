@@ -57,7 +57,7 @@ add_test(NAME validation_front
 # perturbations of the Courant number and the CG tolerance, README, The mixed source)
 add_test(NAME validation_oscillation
          COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25
-                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-water 10.0 2.5)
+                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-still 10.0 2.5)
 add_test(NAME validation_front_stabilised
          COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
 add_test(NAME validation_still_water
@@ -76,18 +76,12 @@ set(cross ${CMAKE_CURRENT_SOURCE_DIR}/validation/cross_backend.sh $<TARGET_FILE:
 if(Kokkos_ENABLE_OPENMP)
   add_test(NAME cross_backend_10_steps COMMAND ${cross} ${validation_out}/cross_steps steps serial 1 openmp 2 1e-10)
   add_test(NAME cross_backend_front COMMAND ${cross} ${validation_out}/cross_front front serial 1 openmp 2 0.01 0.3)
-  # the still-water preset's own passes (dry walls, surface pressure, compatible source) on the same dam break
+  # the still-water preset's own passes (dry walls, surface pressure, compatible source, the water's reference
+  # density: a reduction over the rows, alpha on the fluid's rows) on the same dam break
   add_test(NAME cross_backend_still_preset COMMAND ${cross} ${validation_out}/cross_still steps serial 1 openmp 2 1e-10
                                                    10 --set method.preset=still_water --set method.surface_threshold=0.9)
-  # the water's reference density (a reduction over the rows) with alpha
-  add_test(NAME cross_backend_water_reference COMMAND ${cross} ${validation_out}/cross_water steps serial 1 openmp 2
-                                                      1e-10 10 --set method.preset=still_water
-                                                      --set method.surface_threshold=0.9
-                                                      --set method.source_reference=water
-                                                      "--set" "method.compressibility=\"1e-7 1/Pa\""
-                                                      --set method.compressibility_walls=false)
   set_tests_properties(cross_backend_10_steps cross_backend_front cross_backend_still_preset
-                       cross_backend_water_reference PROPERTIES LABELS validation PROCESSORS 2)
+                       PROPERTIES LABELS validation PROCESSORS 2)
 endif()
 
 # `kmps bench` and `kmps run --steps` as a smoke test only: no timing is checked.

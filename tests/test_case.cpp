@@ -309,9 +309,26 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( mixed_source.surface_density_term );
     EXPECT_EQ( kmps::readCaseText( kmps::resolvedCaseToml( mixed_source ), "resolved" ).source, kmps::SourceKind::Mixed );
     EXPECT_EQ( still.beta, stabilised.beta );
-    // The water's reference density (not in the paper, in no preset) reads back through the resolved case.
-    EXPECT_FALSE( still.source_reference_water );
-    const auto water = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=water" } );
+    // Since the twenty-sixth landing the preset takes the water's reference density and alpha = 1e-7 1/Pa on the
+    // fluid's rows (not in the paper); each reads back through the resolved case, and a case may set them back.
+    EXPECT_TRUE( still.source_reference_water );
+    EXPECT_EQ( still.compressibility, 1.0e-7 );
+    EXPECT_FALSE( still.compressibility_walls );
+    const auto still_back = kmps::readCaseText( kmps::resolvedCaseToml( still ), "resolved" );
+    EXPECT_TRUE( still_back.source_reference_water );
+    EXPECT_EQ( still_back.compressibility, 1.0e-7 );
+    EXPECT_FALSE( still_back.compressibility_walls );
+    const auto lattice = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=lattice",
+                                                       "method.compressibility=\"0 1/Pa\"" } );
+    EXPECT_FALSE( lattice.source_reference_water );
+    EXPECT_EQ( lattice.compressibility, 0.0 );
+    // Outside the preset: the lattice's reference, no alpha, alpha on every row where it is set.
+    const auto paper_case = kmps::readCase( still_path, {} );
+    EXPECT_FALSE( paper_case.source_reference_water );
+    EXPECT_EQ( paper_case.compressibility, 0.0 );
+    EXPECT_TRUE( paper_case.compressibility_walls );
+    const auto water = kmps::readCase( still_path, { "method.preset=stabilised", "method.source_density=compatible",
+                                                     "method.source_reference=water" } );
     EXPECT_TRUE( water.source_reference_water );
     EXPECT_TRUE( kmps::readCaseText( kmps::resolvedCaseToml( water ), "resolved" ).source_reference_water );
     EXPECT_TRUE( water.compressibility_walls );
@@ -319,8 +336,11 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                                             "method.compressibility_walls=false" } );
     EXPECT_FALSE( fluid_alpha.compressibility_walls );
     EXPECT_FALSE( kmps::readCaseText( kmps::resolvedCaseToml( fluid_alpha ), "resolved" ).compressibility_walls );
-    EXPECT_FALSE( kmps::readCase( still_path, { "method.preset=still_water", "method.source_density=standard" } )
-                      .source_density_compatible );
+    // With the standard source density the preset falls back to the lattice's reference (which "water" needs).
+    const auto standard_density =
+        kmps::readCase( still_path, { "method.preset=still_water", "method.source_density=standard" } );
+    EXPECT_FALSE( standard_density.source_density_compatible );
+    EXPECT_FALSE( standard_density.source_reference_water );
     const std::string still_toml = kmps::resolvedCaseToml( still );
     EXPECT_EQ( kmps::resolvedCaseToml( kmps::readCaseText( still_toml, "resolved" ) ), still_toml );
     // The turbulence model is in no preset; its constant reads back through the resolved case.

@@ -63,6 +63,17 @@ double meanOverFrames( SolverBase& solver, const double from, const double to, F
     }
     return sum / frames;
 }
+// The still-water preset as the twenty-fifth landing left it: the lattice's reference density and no
+// compressibility, whose step at rest is exact (the preset since then takes the water's reference and alpha on the
+// fluid's rows, README, Still water). The tests of that exactness's mechanisms run it.
+std::vector<std::string> exactRestPreset( std::vector<std::string> more = {} )
+{
+    std::vector<std::string> sets = { "method.preset=still_water", "method.source_reference=lattice",
+                                      "method.compressibility=\"0 1/Pa\"" };
+    sets.insert( sets.end(), more.begin(), more.end() );
+    return sets;
+}
+
 } // namespace
 
 template <class ExecutionSpace>
@@ -147,10 +158,9 @@ TYPED_TEST( Runs, CompatibleSourceDensityKeepsStillWaterStill )
 {
     for ( const bool compatible : { true, false } )
     {
-        const std::vector<std::string> sets = {
-            "method.preset=still_water", "method.gravity_in_source=true", "method.surface_density_term=true",
-            "method.dry_wall_pressure=zero",
-            std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) };
+        const auto sets = exactRestPreset(
+            { "method.gravity_in_source=true", "method.surface_density_term=true", "method.dry_wall_pressure=zero",
+              std::string( "method.source_density=" ) + ( compatible ? "compatible" : "standard" ) } );
         const Case c = caseFile( "still_water_2d.toml", sets );
         auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
         const double rms = meanOverFrames( *solver, 0.5, 1.0, fluidRmsSpeed );
@@ -178,9 +188,9 @@ TYPED_TEST( Runs, GravityOutOfTheSourceMakesRestAStateOfTheStep )
     for ( const int dim : { 2, 3 } )
         for ( const int variant : { 0, 1, 2 } ) // gravity in the source; out of it; out, with the dry walls
         {
-            std::vector<std::string> sets = { "method.preset=still_water", "method.surface_density_term=false",
-                                              std::string( "method.gravity_in_source=" ) +
-                                                  ( variant == 0 ? "true" : "false" ) };
+            auto sets = exactRestPreset( { "method.surface_density_term=false",
+                                           std::string( "method.gravity_in_source=" ) +
+                                               ( variant == 0 ? "true" : "false" ) } );
             sets.push_back( std::string( "method.dry_wall_pressure=" ) + ( variant == 2 ? "hydrostatic" : "zero" ) );
             const Case c = caseFile( dim == 2 ? "still_water_2d.toml" : "still_water_3d.toml", sets );
             auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
@@ -223,15 +233,15 @@ TYPED_TEST( Runs, GravityOutOfTheSourceMakesRestAStateOfTheStep )
 }
 
 // 3D still water kicked off rest (README, Still water): a random velocity of 1 mm/s RMS given to the fluid of
-// still_water_3d.toml (10 layers) at t = 0. With the still-water preset, whose three keys make the step at rest
-// exact (gravity_in_source = false, surface_density_term = false, dry_wall_pressure = "hydrostatic"), the fluid's
-// RMS speed over 0.5-1 s stays below 2 mm/s (0.84 measured); with those keys at the paper's values (the preset
+// still_water_3d.toml (10 layers) at t = 0. With the twenty-fifth landing's still-water preset, whose three keys
+// make the step at rest exact (gravity_in_source = false, surface_density_term = false, dry_wall_pressure =
+// "hydrostatic"), the fluid's RMS speed over 0.5-1 s stays below 2 mm/s (0.84 measured); with those keys at the paper's values (the preset
 // before the twenty-first landing), driven from the tank's vertical edges, above 10 mm/s (21.2).
 TYPED_TEST( Runs, ThreeDimensionalStillWaterStaysNearAKick )
 {
     for ( const bool exact : { true, false } )
     {
-        std::vector<std::string> sets = { "method.preset=still_water" };
+        auto sets = exactRestPreset();
         if ( !exact )
             for ( const char* key : { "method.gravity_in_source=true", "method.surface_density_term=true",
                                       "method.dry_wall_pressure=zero" } )

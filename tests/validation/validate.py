@@ -62,11 +62,17 @@ SURFACE = ["method.preset=stabilised", "method.gradient=corrected", "method.surf
 # three hydrostatic options (the surface pressure's normal now with no component into a side wall) and the
 # source's number density compatible with the gradient.
 STILL = ["method.preset=still_water"]
+# The still-water preset before the twenty-sixth landing (the figures of README's earlier tables): the lattice's
+# reference density of the compatible source and no compressibility, whose step at rest is exact. Since then the
+# preset takes the water's reference and alpha = 1e-7 1/Pa on the fluid's rows (the twenty-fifth landing's
+# "still+water+alpha").
+STILL_LATTICE = STILL + ["method.source_reference=lattice", 'method.compressibility="0 1/Pa"']
 # kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle shifting), the surface
 # scheme and the still-water preset, compared beside the paper's three.
 STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE,
               # (dam_break_2d.toml sets the paper's beta_s = 0.97, which would win over the preset's)
               "still": STILL + ["method.surface_threshold=0.9"],
+              "still-lattice": STILL_LATTICE + ["method.surface_threshold=0.9"],
               # the stabilised preset with the sub-particle-scale turbulence model (C_s = 0.12, the default)
               "stabilised+sps": ["method.preset=stabilised", "method.turbulence=sps"]}
 # Not in the paper, beside the above (validate.py spread and front3d; not in `all`): Tanaka & Masunaga's mixed
@@ -76,26 +82,31 @@ STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE,
 MIXED = {"mixed": ["method.source=mixed"],
          "stabilised+mixed": ["method.preset=stabilised", "method.source=mixed"],
          "stabilised+mixed+sps": ["method.preset=stabilised", "method.source=mixed", "method.turbulence=sps"],
-         "still+mixed": STILL + ["method.surface_threshold=0.9", "method.source=mixed"],
-         "still+mixed+n": STILL + ["method.surface_threshold=0.9", "method.source=mixed",
-                                   "method.source_density=standard"]}
-# Not in the paper, beside the above (the twenty-fifth landing): the still-water preset with the source's reference
-# density taken from the water (method.source_reference = "water"), alone and with the compressibility of
-# MPS-Basic's form at 1e-7 1/Pa on the fluid's rows (method.compressibility_walls = false) and on every row; the
-# still-water and the stabilised presets with that compressibility on every row.
+         "still+mixed": STILL_LATTICE + ["method.surface_threshold=0.9", "method.source=mixed"],
+         "still+mixed+n": STILL_LATTICE + ["method.surface_threshold=0.9", "method.source=mixed",
+                                           "method.source_density=standard"]}
+# Not in the paper, beside the above (the twenty-fifth landing): the still-water preset of that landing with the
+# source's reference density taken from the water (method.source_reference = "water"), alone and with the
+# compressibility of MPS-Basic's form at 1e-7 1/Pa on the fluid's rows (method.compressibility_walls = false: since
+# the twenty-sixth landing the preset itself, "still") and on every row; the still-water and the stabilised presets
+# with that compressibility on every row. Every key is spelled out, so each scheme is what it was.
 ALPHA = 'method.compressibility="1e-7 1/Pa"'
-WATER = {"still+water": STILL + ["method.surface_threshold=0.9", "method.source_reference=water"],
+WATER = {"still+water": STILL + ["method.surface_threshold=0.9", "method.source_reference=water",
+                                 'method.compressibility="0 1/Pa"'],
          "still+water+alpha": STILL + ["method.surface_threshold=0.9", "method.source_reference=water", ALPHA,
                                        "method.compressibility_walls=false"],
-         "still+water+alpha-walls": STILL + ["method.surface_threshold=0.9", "method.source_reference=water", ALPHA],
-         "still+alpha": STILL + ["method.surface_threshold=0.9", ALPHA],
+         "still+water+alpha-walls": STILL + ["method.surface_threshold=0.9", "method.source_reference=water", ALPHA,
+                                             "method.compressibility_walls=true"],
+         "still+alpha": STILL + ["method.surface_threshold=0.9", "method.source_reference=lattice", ALPHA,
+                                 "method.compressibility_walls=true"],
          "stabilised+alpha": ["method.preset=stabilised", ALPHA]}
 ALL_SCHEMES = {**SCHEMES, **STABILISED, **MIXED, **WATER}
 LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weight + Eq. 7 (improved)",
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
           "surface": "stabilised + corrected + surface options",
           "hydrostatic": "surface options + shifting options + hydrostatic options",
-          "still": "still-water preset (compatible source density, dry walls)",
+          "still": "still-water preset (water's reference, fluid's alpha)",
+          "still-lattice": "still-water preset before (lattice reference, no alpha)",
           "stabilised+sps": "stabilised preset + SPS turbulence (C_s 0.12)",
           "mixed": "log weight + mixed source (Tanaka & Masunaga)",
           "stabilised+mixed": "stabilised preset + mixed source",
@@ -312,7 +323,7 @@ def plot_front_against_area(table, schemes, path):
 def cmd_oscillation(args, runs=None):
     if runs is None:
         schemes = ("standard", "log+eq7", "stabilised") + (("stabilised+mixed",) if args.min_ratio_mixed else ()) + \
-                  (("still+water+alpha",) if args.min_ratio_water else ())
+                  (("still",) if args.min_ratio_still else ())
         runs = {s: dam_break(args.kmps, args.out, s, T_PRESSURE) for s in schemes}
     # Schemes are compared over the time they all ran (a blown-up run stops early).
     t_common = min(read_csv(os.path.join(run, "probes.csv"))["t"][-1] for run in runs.values())
@@ -332,7 +343,7 @@ def cmd_oscillation(args, runs=None):
             print(f"oscillation {LABELS[s]:32s} " + "  ".join(f"{k} {v:.4f}" for k, v in values.items()))
     ok = True
     for scheme, limit in (("log+eq7", args.min_ratio), ("stabilised", args.min_ratio_stabilised),
-                          ("stabilised+mixed", args.min_ratio_mixed), ("still+water+alpha", args.min_ratio_water)):
+                          ("stabilised+mixed", args.min_ratio_mixed), ("still", args.min_ratio_still)):
         if "standard" not in table or scheme not in table:
             continue
         for pr in ("floor_particle", "wall_particle"):
@@ -443,7 +454,7 @@ HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=ta
                          "method.surface_pressure=hydrostatic"]
 STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
-                 "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still": STILL}
+                 "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still-lattice": STILL_LATTICE, "still": STILL}
 
 
 def cmd_stillwater(args):
@@ -498,10 +509,10 @@ def cmd_stillwater(args):
 
 def cmd_stillwater3d(args):
     """3D still water (`still_water_3d.toml`, H = 0.2 m, 10 layers) to t = 2 s for each of --schemes (default the
-    still-water preset with the water's reference and the fluid's alpha): the RMS speed at 2 s and its means over
+    still-water preset: the water's reference and the fluid's alpha): the RMS speed at 2 s and its means over
     0.5-1 s and 1.5-2 s, the bottom error. --max-still: the RMS speed at 2 s and over 1.5-2 s at most this [m/s];
     --max-growth: the 1.5-2 s mean over the 0.5-1 s mean at most this."""
-    schemes = ("still+water+alpha",) if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
+    schemes = ("still",) if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
     ok, series = True, {}
     unknown = [name for name in schemes if name not in ALL_SCHEMES]
     if unknown:
@@ -695,10 +706,10 @@ def main():
     ap.add_argument("--min-ratio-mixed", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
                     help="oscillation: also run the stabilised preset with the mixed source and require these "
                          "ratios standard / it at the floor and wall particles")
-    ap.add_argument("--min-ratio-water", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
-                    help="oscillation: also run the still-water preset with the water's reference density and the "
-                         "compressibility 1e-7 1/Pa on the fluid's rows and require these ratios standard / it at the "
-                         "floor and wall particles")
+    ap.add_argument("--min-ratio-still", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
+                    help="oscillation: also run the still-water preset (the water's reference density, the "
+                         "compressibility 1e-7 1/Pa on the fluid's rows) and require these ratios standard / it at "
+                         "the floor and wall particles")
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)
     ap.add_argument("--max-still", type=float, default=None)

@@ -653,7 +653,9 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     else
         in.error( "method.source_density",
                   "unknown choice '" + source_density + "' (use standard or compatible)" );
-    const std::string source_reference = in.string( "method.source_reference", std::string( "lattice" ) );
+    // (the still-water preset takes the water's reference where its source density is the compatible one)
+    const std::string source_reference = in.string(
+        "method.source_reference", std::string( still && c.source_density_compatible ? "water" : "lattice" ) );
     if ( source_reference == "lattice" || source_reference == "water" )
         c.source_reference_water = source_reference == "water";
     else
@@ -662,8 +664,10 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "method.source_reference", "\"water\" needs method.source_density = \"compatible\" (the "
                                              "standard density's reference is n0 itself)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
-    c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
-    c.compressibility_walls = in.boolean( "method.compressibility_walls", c.compressibility_walls );
+    // (the still-water preset: alpha = 1e-7 1/Pa, a sound speed of 100 m/s in water, on the fluid's rows only)
+    c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility",
+                                     still ? 1.0e-7 : 0.0 );
+    c.compressibility_walls = in.boolean( "method.compressibility_walls", !still );
     c.collision = in.boolean( "method.collision", c.collision );
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );
     c.wall_collision_distance = in.number( "method.wall_collision_distance", c.collision_distance );

@@ -130,12 +130,15 @@ struct Case
     // Laplacian and the gradient keep Eq. 4's n and w.
     bool source_density_compatible = false;
     // method.source_reference (with the compatible density; not in the paper): "lattice" (the default), n~0 of the
-    // lattice; "water", n~0 taken each step from the interior water, n0 sum n~* / sum n* (PressurePoisson.hpp).
+    // lattice; "water" (the still-water preset's), n~0 taken each step from the interior water, n0 sum n~* / sum n*
+    // (PressurePoisson.hpp).
     bool source_reference_water = false;
     bool clamp_negative_pressure = true;
-    double compressibility = 0.0; // [1/Pa]
-    // method.compressibility_walls (not in the paper; default true, MPS-Basic's): false puts alpha on the fluid's
-    // rows only, not on the wall particles' (PressurePoisson.hpp).
+    // method.compressibility [1/Pa] (not in the paper; default 0, the still-water preset's 1e-7): MPS-Basic's
+    // alpha, alpha/dt^2 on the PPE's diagonal.
+    double compressibility = 0.0;
+    // method.compressibility_walls (not in the paper; default true, MPS-Basic's; the still-water preset's false):
+    // false puts alpha on the fluid's rows only, not on the wall particles' (PressurePoisson.hpp).
     bool compressibility_walls = true;
     bool collision = true;
     double collision_distance = 0.5; // in l0
