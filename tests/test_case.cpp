@@ -323,7 +323,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( lattice.source_reference_water );
     EXPECT_EQ( lattice.compressibility, 0.0 );
     // Outside the preset: the lattice's reference, no alpha, alpha on every row where it is set.
-    const auto paper_case = kmps::readCase( still_path, {} );
+    const auto paper_case = kmps::readCase( still_path, { "method.preset=paper" } );
     EXPECT_FALSE( paper_case.source_reference_water );
     EXPECT_EQ( paper_case.compressibility, 0.0 );
     EXPECT_TRUE( paper_case.compressibility_walls );

@@ -82,11 +82,11 @@ class Runs : public ::testing::Test
 };
 TYPED_TEST_SUITE( Runs, test::Backends, test::BackendName );
 
-// The floor pressure of a still layer H deep, averaged over 0.3-0.8 s (after the start-up transient), is
-// rho g H within 2 %; so is the pressure at mid-depth, rho g H / 2.
+// The paper's scheme: the floor pressure of a still layer H deep, averaged over 0.3-0.8 s (after the start-up
+// transient), is rho g H within 2 %; so is the pressure at mid-depth, rho g H / 2.
 TYPED_TEST( Runs, HydrostaticStillWater2D )
 {
-    const Case c = caseFile( "still_water_2d.toml" );
+    const Case c = caseFile( "still_water_2d.toml", { "method.preset=paper" } );
     auto solver = createSolver( test::backendName<TypeParam>(), c, generateParticles( c ) );
     double floor = 0.0, mid = 0.0;
     int samples = 0;
@@ -360,7 +360,8 @@ TYPED_TEST( Runs, WallsHoldFluidBetweenWallParticles )
 {
     for ( const double clearance : { 0.0, 0.25 } )
     {
-        const Case c = caseFile( "still_water_3d.toml", { "method.wall_clearance=" + std::to_string( clearance ) } );
+        const Case c = caseFile( "still_water_3d.toml", { "method.preset=paper",
+                                                             "method.wall_clearance=" + std::to_string( clearance ) } );
         const HostParticles lattice = generateParticles( c );
         HostParticles h;
         h.dim = 3;

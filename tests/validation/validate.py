@@ -46,10 +46,11 @@ DATA = os.path.join(HERE, "..", "data", "martin_moyce_1952_surge_front_n2.csv")
 GATE_SHIFT_T = 0.175
 
 # The three schemes of the paper's Fig. 4 and 8b; everything else (radii, tank, dt) is the case file's.
+# (the preset named: the still-water cases run the still-water preset unless told)
 SCHEMES = {
-    "standard": ["method.weight=standard", "method.source=standard"],
-    "log": ["method.weight=log", "method.source=standard"],
-    "log+eq7": ["method.weight=log", "method.source=improved"],
+    "standard": ["method.preset=paper", "method.weight=standard", "method.source=standard"],
+    "log": ["method.preset=paper", "method.weight=log", "method.source=standard"],
+    "log+eq7": ["method.preset=paper", "method.weight=log", "method.source=improved"],
 }
 # Not in the paper: the stabilised preset with the corrected gradient and the options that concern the free
 # surface and the walls (README, Still water): beta_s = 0.9 (0.97 puts the second row on the surface at 2.5 l0),
@@ -79,7 +80,7 @@ STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE,
 # source (the velocity divergence of u* and gamma's density deviation) in place of Eq. 7, in the paper's scheme, the
 # stabilised preset (with and without the turbulence model), the still-water preset, and the still-water preset
 # with the source's number density the standard one.
-MIXED = {"mixed": ["method.source=mixed"],
+MIXED = {"mixed": ["method.preset=paper", "method.source=mixed"],
          "stabilised+mixed": ["method.preset=stabilised", "method.source=mixed"],
          "stabilised+mixed+sps": ["method.preset=stabilised", "method.source=mixed", "method.turbulence=sps"],
          "still+mixed": STILL_LATTICE + ["method.surface_threshold=0.9", "method.source=mixed"],
@@ -394,7 +395,7 @@ def cmd_hydrostatic(args):
     out = {}
     for case, depth, l0, axis, name in cases:
         run = run_kmps(args.kmps, os.path.join(CASES, case), os.path.join(args.out, case[:-5]),
-                       ['time.end="0.8 s"', 'output.interval="0.02 s"'])
+                       ["method.preset=paper", 'time.end="0.8 s"', 'output.interval="0.02 s"'])
         bottom, rms, profile = hydrostatic(run, depth, l0, 0.3, axis)
         out[name] = (bottom, rms, profile, depth)
         print(f"hydrostatic {name}: bottom error {100 * bottom:+.2f} %, RMS over depth {100 * rms:.2f} % of rho g H"
@@ -452,7 +453,7 @@ def still_water_means(r):
 HYDROSTATIC = SURFACE + ["method.shifting_radius=2", "method.shifting_surface=tangential",
                          "method.laplacian=hydrostatic", "method.repulsion_reference=hydrostatic",
                          "method.surface_pressure=hydrostatic"]
-STILL_SCHEMES = {"paper": [], "stabilised": ["method.preset=stabilised"],
+STILL_SCHEMES = {"paper": ["method.preset=paper"], "stabilised": ["method.preset=stabilised"],
                  "corrected": ["method.preset=stabilised", "method.gradient=corrected"],
                  "surface": SURFACE, "hydrostatic": HYDROSTATIC, "still-lattice": STILL_LATTICE, "still": STILL}
 
