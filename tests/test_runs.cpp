@@ -235,8 +235,9 @@ TYPED_TEST( Runs, GravityOutOfTheSourceMakesRestAStateOfTheStep )
 // 3D still water kicked off rest (README, Still water): a random velocity of 1 mm/s RMS given to the fluid of
 // still_water_3d.toml (10 layers) at t = 0. With the twenty-fifth landing's still-water preset, whose three keys
 // make the step at rest exact (gravity_in_source = false, surface_density_term = false, dry_wall_pressure =
-// "hydrostatic"), the fluid's RMS speed over 0.5-1 s stays below 2 mm/s (0.84 measured); with those keys at the paper's values (the preset
-// before the twenty-first landing), driven from the tank's vertical edges, above 10 mm/s (21.2).
+// "hydrostatic"), the fluid's RMS speed over 0.5-1 s stays below 2 mm/s (0.84 measured); with those keys at the
+// paper's values (the preset before the twenty-first landing), driven from the tank's vertical edges, above 10 mm/s
+// (21.2).
 TYPED_TEST( Runs, ThreeDimensionalStillWaterStaysNearAKick )
 {
     for ( const bool exact : { true, false } )

@@ -11,6 +11,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace
 {
@@ -21,6 +25,42 @@ using namespace kmps::test;
 class Step : public RankCollective
 {
 };
+
+// What the distributed step does not run is refused by name, and a preset's key with the preset: the still-water
+// files of cases/ set the still-water preset, whose shifting the distributed step lacks.
+TEST_F( Step, RefusesWhatItDoesNotRunByName )
+{
+    EXPECT_NO_THROW( mpi::DistributedSolver<Exec>::refuseUnsupported( case2d() ) );
+    EXPECT_NO_THROW( mpi::DistributedSolver<Exec>::refuseUnsupported( loadCase( "still_water_2d.toml",
+                                                                           { "method.preset=paper" } ) ) );
+    for ( const auto& [sets, key] :
+          { std::pair{ std::vector<std::string>{}, std::string( "method.preset = \"still_water\"" ) },
+            std::pair{ std::vector<std::string>{ "method.preset=stabilised" },
+                       std::string( "method.preset = \"stabilised\"" ) } } )
+    {
+        try
+        {
+            mpi::DistributedSolver<Exec>::refuseUnsupported( loadCase( "still_water_2d.toml", sets ) );
+            ADD_FAILURE() << key << ": not refused";
+        }
+        catch ( const std::invalid_argument& e )
+        {
+            const std::string message = e.what();
+            EXPECT_NE( message.find( "method.shifting" ), std::string::npos ) << message;
+            EXPECT_NE( message.find( key ), std::string::npos ) << message;
+            EXPECT_NE( message.find( "--set method.preset=paper" ), std::string::npos ) << message;
+        }
+    }
+    try
+    {
+        mpi::DistributedSolver<Exec>::refuseUnsupported( loadCase( "dam_break_2d.toml", { "method.shifting=0.03" } ) );
+        ADD_FAILURE() << "shifting not refused";
+    }
+    catch ( const std::invalid_argument& e )
+    {
+        EXPECT_EQ( std::string( e.what() ).find( "method.preset" ), std::string::npos ) << e.what();
+    }
+}
 
 struct Difference
 {

@@ -497,9 +497,15 @@ class DistributedSolver : public SolverBase
 
     static void refuseUnsupported( const Case& c )
     {
+        // (a preset's key is named with the preset, which the user may not have set by hand)
+        const std::string preset =
+            c.preset == "paper" ? std::string()
+                                : "; it comes with method.preset = \"" + c.preset +
+                                      "\", and --set method.preset=paper runs the paper's scheme";
         auto refuse = [&]( const std::string& what ) {
             throw std::invalid_argument( what + " does not run on several ranks yet (the distributed step runs the "
-                                                "paper's schemes with the scaled CG or hypre's AMG-PCG)" );
+                                                "paper's schemes with the scaled CG or hypre's AMG-PCG" +
+                                         preset + ")" );
         };
         if ( c.shifting > 0.0 )
             refuse( "method.shifting (particle shifting)" );
