@@ -45,6 +45,18 @@ quiet "$kmps" run --restart split_copy --steps 90 --output-dir elsewhere
 "$kmps" compare straight elsewhere --tolerance 0 >>"$out/log.txt"
 "$python" "$here/check_xdmf.py" split elsewhere >>"$out/log.txt"
 echo "restart: 110 + 90 steps equal 200 to the bit (appended, and into a new directory)"
+# A restart with another output.interval writes its frames at the new interval from the checkpoint on.
+quiet "$kmps" run --restart split_copy --steps 90 --output-dir finer --set output.interval='"0.005 s"'
+"$python" - finer <<'PY' >>"$out/log.txt"
+import glob, math, sys
+import h5py
+times = [float(h5py.File(f, "r").attrs["time"]) for f in sorted(glob.glob(sys.argv[1] + "/frames/*.h5"))]
+slots = [math.floor(t / 0.005 * (1 + 1e-12)) for t in times[1:-1]]  # the checkpoint's frame first, the end last
+if len(slots) < 5 or any(b != a + 1 for a, b in zip(slots, slots[1:])) or slots[0] != math.floor(times[0] / 0.005) + 1:
+    sys.exit(f"FAIL: frames at {times} are not every 0.005 s from the checkpoint on")
+print(f"restart: {len(times)} frames every 0.005 s from t = {times[0]:.4f} s")
+PY
+echo "restart: a restart with another output.interval writes frames at it"
 
 # 2. What a restart refuses.
 expect_fail 2 "method.weight" "$kmps" run --restart split --set method.weight=standard

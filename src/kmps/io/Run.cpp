@@ -248,7 +248,16 @@ int runCase( const Case& c, const RunOptions& options, const Checkpoint* from )
 
     // Checkpoints: DIR/checkpoint.h5 when the run ends, and every checkpoint_interval into DIR/checkpoints/,
     // of which the two latest are kept.
-    double next_output = from ? from->next_output : c.output_interval;
+    // A continued run keeps the checkpoint's frame schedule (the frames of a run that never stopped); where --set
+    // changed output.interval, the new interval's, from the first multiple of it past the checkpoint's time.
+    double next_output = c.output_interval;
+    if ( from )
+    {
+        next_output = from->next_output;
+        if ( readCaseText( from->case_toml, "the checkpoint's case" ).output_interval != c.output_interval )
+            next_output =
+                ( std::floor( from->state.time / c.output_interval * ( 1.0 + 1.0e-12 ) ) + 1.0 ) * c.output_interval;
+    }
     auto checkpoint = [&]( const fs::path& path ) {
         Checkpoint k;
         k.state = solver->state(); // collective on several ranks
