@@ -54,19 +54,19 @@ set(validate ${KMPS_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/validation/validate.py -
 add_test(NAME validation_front
          COMMAND ${validate} front --out ${validation_out}/front --max-rms 0.06)
 # (the stabilised preset with the mixed source, not in the paper: 5.2-6.9 at the floor and 2.4-2.8 at the wall under
-# perturbations of the Courant number and the CG tolerance, README, The mixed source)
+# perturbations of the Courant number and the CG tolerance, HISTORY.md, The mixed source; the still-water preset:
+# 4.7-5.5 and 2.2-3.3, README, The still-water preset since the twenty-sixth landing)
 add_test(NAME validation_oscillation
          COMMAND ${validate} oscillation --out ${validation_out}/oscillation --min-ratio 1.25
-                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-still 10.0 2.5)
+                 --min-ratio-stabilised 1.8 --min-ratio-mixed 4.0 2.0 --min-ratio-still 4.0 2.0)
 add_test(NAME validation_front_stabilised
          COMMAND ${validate} front --schemes stabilised --out ${validation_out}/front_stabilised --max-rms 0.045)
 add_test(NAME validation_still_water
          COMMAND ${validate} stillwater --out ${validation_out}/still_water --min-gain 1.5 --max-bottom-sd 0.03
          --max-surface-early 0.02 --max-still 0.005 --max-still-bottom 0.005)
-# the still-water preset with the water's reference and the fluid's alpha in the 3D tank at 10 layers, where alpha on
-# every row grows (26 mm/s at 2 s, 4.6x)
+# the still-water preset in the 3D tank at 10 layers: at rest to 2 s (exact to roundoff)
 add_test(NAME validation_still_water_3d
-         COMMAND ${validate} stillwater3d --out ${validation_out}/still_water_3d --max-still 0.005 --max-growth 1.5)
+         COMMAND ${validate} stillwater3d --out ${validation_out}/still_water_3d --max-still 0.001 --max-growth 1.5)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
 set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d validation_front_stabilised

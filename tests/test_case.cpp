@@ -309,19 +309,17 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
     EXPECT_FALSE( mixed_source.surface_density_term );
     EXPECT_EQ( kmps::readCaseText( kmps::resolvedCaseToml( mixed_source ), "resolved" ).source, kmps::SourceKind::Mixed );
     EXPECT_EQ( still.beta, stabilised.beta );
-    // Since the twenty-sixth landing the preset takes the water's reference density and alpha = 1e-7 1/Pa on the
-    // fluid's rows (not in the paper); each reads back through the resolved case, and a case may set them back.
+    // Since the twenty-sixth landing the preset takes the water's reference density (not in the paper), and puts an
+    // alpha that a case sets on the fluid's rows; each reads back through the resolved case, and a case may set the
+    // reference back.
     EXPECT_TRUE( still.source_reference_water );
-    EXPECT_EQ( still.compressibility, 1.0e-7 );
+    EXPECT_EQ( still.compressibility, 0.0 );
     EXPECT_FALSE( still.compressibility_walls );
     const auto still_back = kmps::readCaseText( kmps::resolvedCaseToml( still ), "resolved" );
     EXPECT_TRUE( still_back.source_reference_water );
-    EXPECT_EQ( still_back.compressibility, 1.0e-7 );
     EXPECT_FALSE( still_back.compressibility_walls );
-    const auto lattice = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=lattice",
-                                                       "method.compressibility=\"0 1/Pa\"" } );
+    const auto lattice = kmps::readCase( still_path, { "method.preset=still_water", "method.source_reference=lattice" } );
     EXPECT_FALSE( lattice.source_reference_water );
-    EXPECT_EQ( lattice.compressibility, 0.0 );
     // Outside the preset: the lattice's reference, no alpha, alpha on every row where it is set.
     const auto paper_case = kmps::readCase( still_path, { "method.preset=paper" } );
     EXPECT_FALSE( paper_case.source_reference_water );

@@ -63,13 +63,12 @@ double meanOverFrames( SolverBase& solver, const double from, const double to, F
     }
     return sum / frames;
 }
-// The still-water preset as the twenty-fifth landing left it: the lattice's reference density and no
-// compressibility, whose step at rest is exact (the preset since then takes the water's reference and alpha on the
-// fluid's rows, README, Still water). The tests of that exactness's mechanisms run it.
+// The still-water preset as the twenty-fifth landing left it: the lattice's reference density (the preset since
+// then takes the water's, README, Still water; on a lattice the same value, to roundoff). The tests of the step at
+// rest's mechanisms run it, with the figures they were measured at.
 std::vector<std::string> exactRestPreset( std::vector<std::string> more = {} )
 {
-    std::vector<std::string> sets = { "method.preset=still_water", "method.source_reference=lattice",
-                                      "method.compressibility=\"0 1/Pa\"" };
+    std::vector<std::string> sets = { "method.preset=still_water", "method.source_reference=lattice" };
     sets.insert( sets.end(), more.begin(), more.end() );
     return sets;
 }

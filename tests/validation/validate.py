@@ -64,10 +64,9 @@ SURFACE = ["method.preset=stabilised", "method.gradient=corrected", "method.surf
 # source's number density compatible with the gradient.
 STILL = ["method.preset=still_water"]
 # The still-water preset before the twenty-sixth landing (the figures of README's earlier tables): the lattice's
-# reference density of the compatible source and no compressibility, whose step at rest is exact. Since then the
-# preset takes the water's reference and alpha = 1e-7 1/Pa on the fluid's rows (the twenty-fifth landing's
-# "still+water+alpha").
-STILL_LATTICE = STILL + ["method.source_reference=lattice", 'method.compressibility="0 1/Pa"']
+# reference density of the compatible source. Since then the preset takes the water's reference (the twenty-fifth
+# landing's "still+water").
+STILL_LATTICE = STILL + ["method.source_reference=lattice"]
 # kmps's stabilised preset (log weight + Eq. 7 at a pressure radius of 2.5 l0, with particle shifting), the surface
 # scheme and the still-water preset, compared beside the paper's three.
 STABILISED = {"stabilised": ["method.preset=stabilised"], "surface": SURFACE,
@@ -88,9 +87,9 @@ MIXED = {"mixed": ["method.preset=paper", "method.source=mixed"],
                                            "method.source_density=standard"]}
 # Not in the paper, beside the above (the twenty-fifth landing): the still-water preset of that landing with the
 # source's reference density taken from the water (method.source_reference = "water"), alone and with the
-# compressibility of MPS-Basic's form at 1e-7 1/Pa on the fluid's rows (method.compressibility_walls = false: since
-# the twenty-sixth landing the preset itself, "still") and on every row; the still-water and the stabilised presets
-# with that compressibility on every row. Every key is spelled out, so each scheme is what it was.
+# compressibility of MPS-Basic's form at 1e-7 1/Pa on the fluid's rows (method.compressibility_walls = false) and
+# on every row; the still-water and the stabilised presets with that compressibility on every row. Every key is
+# spelled out, so each scheme is what it was ("still+water" is the preset since the twenty-sixth landing).
 ALPHA = 'method.compressibility="1e-7 1/Pa"'
 WATER = {"still+water": STILL + ["method.surface_threshold=0.9", "method.source_reference=water",
                                  'method.compressibility="0 1/Pa"'],
@@ -106,8 +105,8 @@ LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weigh
           "stabilised": "stabilised preset (not in the paper)", "corrected": "stabilised + corrected gradient",
           "surface": "stabilised + corrected + surface options",
           "hydrostatic": "surface options + shifting options + hydrostatic options",
-          "still": "still-water preset (water's reference, fluid's alpha)",
-          "still-lattice": "still-water preset before (lattice reference, no alpha)",
+          "still": "still-water preset (the water's reference density)",
+          "still-lattice": "still-water preset before (the lattice's reference)",
           "stabilised+sps": "stabilised preset + SPS turbulence (C_s 0.12)",
           "mixed": "log weight + mixed source (Tanaka & Masunaga)",
           "stabilised+mixed": "stabilised preset + mixed source",
@@ -510,7 +509,7 @@ def cmd_stillwater(args):
 
 def cmd_stillwater3d(args):
     """3D still water (`still_water_3d.toml`, H = 0.2 m, 10 layers) to t = 2 s for each of --schemes (default the
-    still-water preset: the water's reference and the fluid's alpha): the RMS speed at 2 s and its means over
+    still-water preset): the RMS speed at 2 s and its means over
     0.5-1 s and 1.5-2 s, the bottom error. --max-still: the RMS speed at 2 s and over 1.5-2 s at most this [m/s];
     --max-growth: the 1.5-2 s mean over the 0.5-1 s mean at most this."""
     schemes = ("still",) if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
@@ -525,7 +524,8 @@ def cmd_stillwater3d(args):
         r = still_water_series(run, 0.2, 0.02, 2)
         series[name] = r
         late, first, last = still_water_means(r)
-        growth = last / first if first > 0.0 else 0.0
+        # (a tank at rest to roundoff has no growth to speak of: below 1 um/s the ratio is of roundoff)
+        growth = last / first if first > 1.0e-6 else 0.0
         print(f"still water 3D {name}: RMS speed at 2 s {1000 * r[-1, 1]:.2f} mm/s (mean 0.5-1 s {1000 * first:.2f},"
               f" 1.5-2 s {1000 * last:.2f}, growth {growth:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
               f" sd {100 * late[:, 2].std():.2f} % (t >= 0.5 s)")
@@ -708,8 +708,7 @@ def main():
                     help="oscillation: also run the stabilised preset with the mixed source and require these "
                          "ratios standard / it at the floor and wall particles")
     ap.add_argument("--min-ratio-still", type=float, nargs=2, default=None, metavar=("FLOOR", "WALL"),
-                    help="oscillation: also run the still-water preset (the water's reference density, the "
-                         "compressibility 1e-7 1/Pa on the fluid's rows) and require these ratios standard / it at "
+                    help="oscillation: also run the still-water preset and require these ratios standard / it at "
                          "the floor and wall particles")
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)

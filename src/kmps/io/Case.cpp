@@ -664,9 +664,9 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
         in.error( "method.source_reference", "\"water\" needs method.source_density = \"compatible\" (the "
                                              "standard density's reference is n0 itself)" );
     c.clamp_negative_pressure = in.boolean( "method.clamp_negative_pressure", c.clamp_negative_pressure );
-    // (the still-water preset: alpha = 1e-7 1/Pa, a sound speed of 100 m/s in water, on the fluid's rows only)
-    c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility",
-                                     still ? 1.0e-7 : 0.0 );
+    c.compressibility = in.quantity( "method.compressibility", compressibility_units, "compressibility", 0.0 );
+    // (the still-water preset puts an alpha that a case sets on the fluid's rows only: on the wall rows it makes a
+    // 3D tank unstable)
     c.compressibility_walls = in.boolean( "method.compressibility_walls", !still );
     c.collision = in.boolean( "method.collision", c.collision );
     c.collision_distance = in.number( "method.collision_distance", c.collision_distance );

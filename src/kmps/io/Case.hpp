@@ -134,8 +134,8 @@ struct Case
     // (PressurePoisson.hpp).
     bool source_reference_water = false;
     bool clamp_negative_pressure = true;
-    // method.compressibility [1/Pa] (not in the paper; default 0, the still-water preset's 1e-7): MPS-Basic's
-    // alpha, alpha/dt^2 on the PPE's diagonal.
+    // method.compressibility [1/Pa] (not in the paper; default 0): MPS-Basic's alpha, alpha/dt^2 on the PPE's
+    // diagonal.
     double compressibility = 0.0;
     // method.compressibility_walls (not in the paper; default true, MPS-Basic's; the still-water preset's false):
     // false puts alpha on the fluid's rows only, not on the wall particles' (PressurePoisson.hpp).
