@@ -11,8 +11,11 @@
     validate.py front3d     --kmps BIN --out DIR --figures DIR   the 3D dam break's mid-plane front (long)
     validate.py stillwater3d --kmps BIN --out DIR [--schemes S] [--max-still V] [--max-growth G]
                                                                  3D still water (10 layers) to t = 2 s
-    validate.py all         --kmps BIN --out DIR --figures DIR   everything above, with PNG plots
+    validate.py all         --kmps BIN --out DIR --figures DIR   front, oscillation, hydrostatic (2D and 3D),
+                                                                 volume, stillwater and kicked, with PNG plots
     validate.py spread      --kmps BIN --out DIR                 the oscillation metric under small perturbations
+    validate.py kicked      --kmps BIN --out DIR [--schemes S] [--t-end T] [--max-kicked V]
+                                                                 2D still water kicked with 1 mm/s, to t = T (6 s)
 
 Each check runs kmps itself, prints its figures and exits 1 when a limit is passed. Nothing here is fitted to
 the experiment: the only constant applied to it is the gate-release shift stated with the data.
@@ -443,7 +446,7 @@ def still_water_means(r):
     """Of a still_water_series: the frames from t = 0.5 s, and the mean RMS speed over 0.5-1 s and over 1.5-2 s."""
     late = r[r[:, 0] >= 0.5 - 1e-9]
     first = r[(r[:, 0] >= 0.5 - 1e-9) & (r[:, 0] <= 1.0 + 1e-9), 1].mean()
-    last = r[r[:, 0] >= 1.5 - 1e-9, 1].mean()
+    last = r[(r[:, 0] >= 1.5 - 1e-9) & (r[:, 0] <= 2.0 + 1e-9), 1].mean()
     return late, first, last
 
 
@@ -474,8 +477,9 @@ def cmd_stillwater(args):
         r = still_water_series(run, 0.3, 0.012, 1)
         series[name] = r
         late, first, last = still_water_means(r)
+        growth = f"{last / first:.2f}" if first > 1.0e-6 else "none: at rest"
         print(f"still water 2D {name:11s}: RMS speed at 2 s {1000 * r[-1, 1]:6.1f} mm/s (mean 0.5-1 s {1000 * first:.1f},"
-              f" 1.5-2 s {1000 * last:.1f}, growth {last / first:.2f}); bottom {100 * late[:, 2].mean():+.2f} %"
+              f" 1.5-2 s {1000 * last:.1f}, growth {growth}); bottom {100 * late[:, 2].mean():+.2f} %"
               f" sd {100 * late[:, 2].std():.2f} %; depth profile {100 * late[:, 3].mean():.2f} % RMS;"
               f" surface range {late[:, 4].mean():.2f} l0 (means over t >= 0.5 s); at 2 s the top three rows"
               f" {1000 * r[-1, 5]:.1f} mm/s, the fluid below them {1000 * r[-1, 6]:.1f}")
@@ -538,6 +542,84 @@ def cmd_stillwater3d(args):
     return ok, series
 
 
+KICK = 1.0e-3  # [m/s] RMS of the random velocity given to the fluid after the first step
+
+
+def kicked_still_water(kmps, out, sets, t_end, seed=1):
+    """2D still water (`still_water_2d.toml`) one step at rest, then KICK m/s RMS of random velocity (a normal
+    sample per component, numpy seed `seed`) written into the checkpoint's fluid velocities, then continued to
+    t_end: the still_water_series of the run, the kick's frame included."""
+    import h5py
+
+    case = os.path.join(CASES, "still_water_2d.toml")
+    common = ['output.interval="0.05 s"', "output.surface=false"]
+    cmd = [kmps, "run", case, "--output-dir", out, "--overwrite", "--steps", "1"]
+    for s in sets + common:
+        cmd += ["--set", s]
+    env = dict(os.environ, OMP_NUM_THREADS="2", OMP_PROC_BIND="false")
+    subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, check=True)
+    with h5py.File(os.path.join(out, "checkpoint.h5"), "r+") as f:
+        fluid = f["type"][:] == 0
+        u = f["velocity"][:]
+        rng = np.random.default_rng(seed)
+        kick = rng.normal(0.0, KICK / math.sqrt(2.0), (len(u), 2))
+        u[fluid, 0], u[fluid, 1], u[fluid, 2] = kick[fluid, 0], kick[fluid, 1], 0.0
+        f["velocity"][:] = u
+    r = subprocess.run([kmps, "run", "--restart", out, "--set", f'time.end="{t_end} s"'], env=env,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode not in (0, 3):
+        sys.stderr.write(r.stdout)
+        raise SystemExit(f"validate: kmps failed continuing {out}")
+    return still_water_series(out, 0.3, 0.012, 1)
+
+
+def cmd_kicked(args):
+    """2D still water kicked off rest with KICK m/s RMS (README, Still water) for each of --schemes (default the
+    still-water preset and the preset before), to --t-end (default 6 s): the RMS speed every 0.5 s, the issue's
+    growth (1.5-2 s over 0.5-1 s) and the first time it passes 10 times the kick; --max-kicked: the RMS speed at
+    2 s at most this [m/s]. The figure still_water_kicked_2d.png goes to --figures with `all`'s others."""
+    schemes = ("still", "still-lattice") if args.schemes == "log+eq7" else tuple(args.schemes.split(","))
+    ok, series = True, {}
+    for name in schemes:
+        r = kicked_still_water(args.kmps, os.path.join(args.out, f"kicked_2d_{name}"), ALL_SCHEMES[name],
+                               args.t_end)
+        series[name] = r
+        _, first, last = still_water_means(r)
+        marks = " ".join(f"{t:.1f}: {1000 * v:.2f}" for t, v in zip(r[:, 0], r[:, 1])
+                         if abs(t * 2 - round(t * 2)) < 0.02 and t > 0.25)
+        above = r[r[:, 1] > 10 * KICK, 0]
+        when = f"above {10 * KICK * 1000:.0f} mm/s from t = {above[0]:.2f} s" if len(above) else \
+            f"below {10 * KICK * 1000:.0f} mm/s to t = {r[-1, 0]:.2f} s"
+        print(f"kicked still water 2D {name}: RMS speed [mm/s] at t = {marks}; growth 0.5-1 -> 1.5-2 s "
+              f"{last / first:.2f}; {when}")
+        at2 = np.interp(2.0, r[:, 0], r[:, 1])
+        if args.max_kicked is not None and at2 > args.max_kicked:
+            print(f"FAIL: {name}'s kicked RMS speed at 2 s {1000 * at2:.2f} mm/s above {1000 * args.max_kicked:.1f}")
+            ok = False
+    os.makedirs(args.figures, exist_ok=True)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, r in series.items():
+        after = r[:, 0] > 0.01  # from the kick on (the first frame is the state before it)
+        ax.plot(r[after, 0], 1000 * r[after, 1], label=LABELS.get(name, name))
+    ax.axhline(10, color="k", ls=":", lw=0.8, label="goal 10 mm/s")
+    ax.axhline(1000 * KICK, color="k", ls="--", lw=0.6, label="the kick, 1 mm/s")
+    ax.set_yscale("log")
+    ax.set_ylim(0.1, 100)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("RMS fluid speed [mm/s]")
+    ax.set_title("2D still water kicked with 1 mm/s RMS after the first step", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.figures, "still_water_kicked_2d.png"), dpi=100)
+    return ok, series
+
+
 def plot_still_water(series, path):
     import matplotlib
 
@@ -551,10 +633,11 @@ def plot_still_water(series, path):
     axes[0].axhline(10, color="k", ls=":", lw=0.8, label="goal 10 mm/s")
     axes[0].set_yscale("log")
     axes[0].set_ylim(bottom=1e-3)
-    for name, r in series.items():  # a scheme at rest to roundoff lies below the axis: say so on it
-        if np.max(r[:, 1]) < 1e-6:
-            axes[0].annotate(f"{LABELS.get(name, name)}: below {1000 * np.max(r[:, 1]):.0e} mm/s throughout",
-                             (0.02, 0.04), xycoords="axes fraction", fontsize=8, color="tab:brown")
+    at_rest = [name for name, r in series.items() if np.max(r[:, 1]) < 1e-6]
+    for k, name in enumerate(at_rest):  # a scheme at rest to roundoff lies below the axis: say so on it
+        r = series[name]
+        axes[0].annotate(f"{LABELS.get(name, name)}: below {1000 * np.max(r[:, 1]):.0e} mm/s throughout",
+                         (0.02, 0.04 + 0.06 * k), xycoords="axes fraction", fontsize=8, color="tab:brown")
     axes[0].set_ylabel("RMS fluid speed [mm/s]")
     axes[1].set_ylabel("bottom pressure error [%]")
     axes[1].set_ylim(-60, 60)
@@ -687,13 +770,15 @@ def cmd_all(args):
     cmd_volume(args)
     ok_s, still = cmd_stillwater(args)
     plot_still_water(still, os.path.join(args.figures, "still_water_2d.png"))
-    return ok_f and ok_o and ok_h and ok_s, None
+    args.schemes = "log+eq7"  # (kicked's default schemes)
+    ok_k, _ = cmd_kicked(args)
+    return ok_f and ok_o and ok_h and ok_s and ok_k, None
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("command", choices=["front", "oscillation", "hydrostatic", "stillwater", "volume", "all",
-                                        "front3d", "spread", "stillwater3d"])
+                                        "front3d", "spread", "stillwater3d", "kicked"])
     ap.add_argument("run", nargs="?", help="run directory (volume)")
     ap.add_argument("--kmps", default=os.path.join(TOP, "build", "bin", "kmps"))
     ap.add_argument("--out", default=os.path.join(TOP, "output", "validation"))
@@ -713,6 +798,8 @@ def main():
     ap.add_argument("--min-gain", type=float, default=None)
     ap.add_argument("--max-surface-early", type=float, default=None)
     ap.add_argument("--max-still", type=float, default=None)
+    ap.add_argument("--t-end", type=float, default=6.0, help="kicked: the end of the runs [s]")
+    ap.add_argument("--max-kicked", type=float, default=None)
     ap.add_argument("--max-still-bottom", type=float, default=None)
     ap.add_argument("--max-bottom-sd", type=float, default=None)
     ap.add_argument("--max-growth", type=float, default=None)
@@ -720,7 +807,8 @@ def main():
     args = ap.parse_args()
     ok, _ = {"front": cmd_front, "oscillation": cmd_oscillation, "hydrostatic": cmd_hydrostatic,
              "stillwater": cmd_stillwater, "volume": cmd_volume, "all": cmd_all,
-             "front3d": cmd_front3d, "spread": cmd_spread, "stillwater3d": cmd_stillwater3d}[args.command](args)
+             "front3d": cmd_front3d, "spread": cmd_spread, "stillwater3d": cmd_stillwater3d,
+             "kicked": cmd_kicked}[args.command](args)
     sys.exit(0 if ok else 1)
 
 
