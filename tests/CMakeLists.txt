@@ -67,10 +67,16 @@ add_test(NAME validation_still_water
 # the still-water preset in the 3D tank at 10 layers: at rest to 2 s (exact to roundoff)
 add_test(NAME validation_still_water_3d
          COMMAND ${validate} stillwater3d --out ${validation_out}/still_water_3d --max-still 0.001 --max-growth 1.5)
+# the still-water preset kicked with 1 mm/s RMS after its first step, to 2 s: at most 2 mm/s (0.95 measured; past
+# 3.5 s it grows, README, Known limitations)
+add_test(NAME validation_still_water_kicked
+         COMMAND ${validate} kicked --schemes still --t-end 2 --max-kicked 0.002 --out ${validation_out}/kicked
+                 --figures ${validation_out}/kicked)
 add_test(NAME validation_hydrostatic_2d
          COMMAND ${validate} hydrostatic --out ${validation_out}/hydrostatic --max-error 0.02)
 set_tests_properties(validation_front validation_oscillation validation_hydrostatic_2d validation_front_stabilised
-                     validation_still_water validation_still_water_3d PROPERTIES LABELS validation PROCESSORS 2)
+                     validation_still_water validation_still_water_3d validation_still_water_kicked
+                     PROPERTIES LABELS validation PROCESSORS 2)
 
 set(cross ${CMAKE_CURRENT_SOURCE_DIR}/validation/cross_backend.sh $<TARGET_FILE:kmps_cli>)
 if(Kokkos_ENABLE_OPENMP)
