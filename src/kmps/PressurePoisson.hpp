@@ -71,6 +71,14 @@ KOKKOS_INLINE_FUNCTION void pressureRowTerm( const int type_j, const int column,
         emit( column, -w );
 }
 
+// The row's diagonal: the Laplacian's `diag` plus the compressibility alpha / dt^2 (`shift`), which
+// method.compressibility_walls = false leaves off the wall particles' rows. The one place both assemblies take it.
+KOKKOS_INLINE_FUNCTION double rowDiagonal( const double diag, const double shift, const bool shift_walls,
+                                           const int type_i )
+{
+    return shift_walls || type_i == Fluid ? diag + shift : diag;
+}
+
 // A row whose particle has no pressure-carrying neighbor within re (a fluid particle that went through a wall
 // into the dummy layers, where only dummies surround it) has no Laplacian: its row would be zero and the matrix
 // singular. It becomes p_i = 0, as at the free surface: the diagonal `coef n0` (any positive value) and a zero
@@ -357,7 +365,7 @@ class PressureAssembly
         const int dim = op.dim;
         const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
         const double diag_shift = par.compressibility / ( dt * dt );
-        const bool fluid_only_shift = !par.compressibility_walls && diag_shift > 0.0;
+        const bool shift_walls = par.compressibility_walls;
         const SourceKind source = par.source;
         const double beta = par.beta, gamma = par.gamma;
         const bool surface_density_term = par.surface_density_term;
@@ -406,9 +414,7 @@ class PressureAssembly
                                                  if ( r2 < re2 )
                                                      term( j, w_ij );
                                              } );
-                double diagonal = diag + diag_shift;
-                if ( fluid_only_shift && type( i ) != Fluid )
-                    diagonal = diag; // (method.compressibility_walls = false: no alpha on a wall row)
+                double diagonal = rowDiagonal( diag, diag_shift, shift_walls, type( i ) );
                 const double gamma_i = surface_density_term || !surface_neighbor ? gamma : 0.0;
                 double rhs = source == SourceKind::Standard
                                  ? standardSource( n_source( i ), source_n0, source_dt )

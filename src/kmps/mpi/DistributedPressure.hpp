@@ -226,7 +226,7 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
     const double coef = 2.0 * op.dim / ( op.n0 * op.lambda * par.density );
     const int dim = op.dim;
     const double diag_shift = par.compressibility / ( dt * dt );
-    const bool fluid_only_shift = !par.compressibility_walls && diag_shift > 0.0;
+    const bool shift_walls = par.compressibility_walls;
     s.isolated = Kokkos::View<int*, MemorySpace>( "kmps::mpi::ppe::isolated", rows );
     const auto isolated = s.isolated;
     Kokkos::parallel_for(
@@ -246,9 +246,7 @@ assemblePressureMatrix( const Operator& op, const PressureParameters& par, const
                                                               ++e;
                                                           } );
                                      } );
-            double diagonal = diag + diag_shift, unused = 0.0;
-            if ( fluid_only_shift && type( i ) != Fluid )
-                diagonal = diag; // (method.compressibility_walls = false: no alpha on a wall row)
+            double diagonal = rowDiagonal( diag, diag_shift, shift_walls, type( i ) ), unused = 0.0;
             isolated( r ) = isolatedRow( diag, coef, op.n0, diagonal, unused );
             entries( diag_slot ) = r;
             values( diag_slot ) = diagonal;
