@@ -123,8 +123,8 @@ LABELS = {"standard": "standard MPS", "log": "log weight", "log+eq7": "log weigh
           "stabilised+alpha": "stabilised preset + alpha 1e-7 1/Pa"}
 
 
-def run_kmps(kmps, case, out, sets, threads=2):
-    cmd = [kmps, "run", case, "--output-dir", out, "--overwrite"]
+def run_kmps(kmps, case, out, sets, threads=2, args=()):
+    cmd = [kmps, "run", case, "--output-dir", out, "--overwrite", *args]
     for s in sets:
         cmd += ["--set", s]
     env = dict(os.environ, OMP_NUM_THREADS=str(threads), OMP_PROC_BIND="false")
@@ -551,13 +551,8 @@ def kicked_still_water(kmps, out, sets, t_end, seed=1):
     t_end: the still_water_series of the run, the kick's frame included."""
     import h5py
 
-    case = os.path.join(CASES, "still_water_2d.toml")
-    common = ['output.interval="0.05 s"', "output.surface=false"]
-    cmd = [kmps, "run", case, "--output-dir", out, "--overwrite", "--steps", "1"]
-    for s in sets + common:
-        cmd += ["--set", s]
-    env = dict(os.environ, OMP_NUM_THREADS="2", OMP_PROC_BIND="false")
-    subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, check=True)
+    run_kmps(kmps, os.path.join(CASES, "still_water_2d.toml"), out,
+             sets + ['output.interval="0.05 s"', "output.surface=false"], args=("--steps", "1"))
     with h5py.File(os.path.join(out, "checkpoint.h5"), "r+") as f:
         fluid = f["type"][:] == 0
         u = f["velocity"][:]
@@ -565,6 +560,7 @@ def kicked_still_water(kmps, out, sets, t_end, seed=1):
         kick = rng.normal(0.0, KICK / math.sqrt(2.0), (len(u), 2))
         u[fluid, 0], u[fluid, 1], u[fluid, 2] = kick[fluid, 0], kick[fluid, 1], 0.0
         f["velocity"][:] = u
+    env = dict(os.environ, OMP_NUM_THREADS="2", OMP_PROC_BIND="false")
     r = subprocess.run([kmps, "run", "--restart", out, "--set", f'time.end="{t_end} s"'], env=env,
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode not in (0, 3):
@@ -592,6 +588,11 @@ def cmd_kicked(args):
             f"below {10 * KICK * 1000:.0f} mm/s to t = {r[-1, 0]:.2f} s"
         print(f"kicked still water 2D {name}: RMS speed [mm/s] at t = {marks}; growth 0.5-1 -> 1.5-2 s "
               f"{last / first:.2f}; {when}")
+        kicked = r[1:, 1]  # the continued run's frames (the first is the step before the kick)
+        if len(kicked) == 0 or kicked[0] < 0.5 * KICK:  # (a kick that did not take would pass any limit)
+            print(f"FAIL: {name}: the first frame after the kick moves at "
+                  f"{1000 * (kicked[0] if len(kicked) else 0.0):.2f} mm/s, not about {1000 * KICK:.0f}")
+            ok = False
         at2 = np.interp(2.0, r[:, 0], r[:, 1])
         if args.max_kicked is not None and at2 > args.max_kicked:
             print(f"FAIL: {name}'s kicked RMS speed at 2 s {1000 * at2:.2f} mm/s above {1000 * args.max_kicked:.1f}")
