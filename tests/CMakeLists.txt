@@ -83,7 +83,7 @@ if(Kokkos_ENABLE_OPENMP)
   add_test(NAME cross_backend_10_steps COMMAND ${cross} ${validation_out}/cross_steps steps serial 1 openmp 2 1e-10)
   add_test(NAME cross_backend_front COMMAND ${cross} ${validation_out}/cross_front front serial 1 openmp 2 0.01 0.3)
   # the still-water preset's own passes (dry walls, surface pressure, compatible source, the water's reference
-  # density: a reduction over the rows, alpha on the fluid's rows) on the same dam break
+  # density: a reduction over the rows) on the same dam break
   add_test(NAME cross_backend_still_preset COMMAND ${cross} ${validation_out}/cross_still steps serial 1 openmp 2 1e-10
                                                    10 --set method.preset=still_water --set method.surface_threshold=0.9)
   set_tests_properties(cross_backend_10_steps cross_backend_front cross_backend_still_preset
