@@ -376,6 +376,7 @@ TEST( CasePreset, PaperStabilisedAndOverrides )
                                         std::pair{ "method.source_reference=mean", "unknown reference 'mean'" },
                                         std::pair{ "method.source_reference=water", "needs method.source_density" },
                                         std::pair{ "method.wall_surface_distance=2.5", "method.wall_surface_distance" },
+                                        std::pair{ "method.surface_cover=-1", "method.surface_cover" },
                                         std::pair{ "method.wall_clearance=0.6", "must lie in [0, 0.5]" } } )
     {
         try

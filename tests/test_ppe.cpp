@@ -262,6 +262,20 @@ TYPED_TEST( PressureSolve, SurfaceOptionsOnAStillTank )
         PressureAssembly<exec, mem> ppe;
         const auto& system = ppe.assemble( exec(), op, paper, 1.0e-3, s.x, s.type, list, n_star, n_k, n_k, s.n );
         EXPECT_LT( test::toHostView( system.row_of )( second ), 0 ) << dim;
+        // method.surface_cover (the second criterion): at the paper's threshold the second row is covered by the
+        // top row's particle one spacing above it (along its outward normal) and keeps its unknown; the top row,
+        // with nothing above it, stays on the surface; a cover radius short of the spacing finds no cover.
+        for ( const double cover : { 0.9, 1.5 } )
+        {
+            PressureParameters covered = paper;
+            covered.surface_cover = cover * c.l0;
+            PressureAssembly<exec, mem> by_cover;
+            const auto& sys = by_cover.assemble( exec(), op, covered, 1.0e-3, s.x, s.type, list, n_star, n_k, n_k, s.n );
+            const auto row_of = test::toHostView( sys.row_of );
+            EXPECT_EQ( row_of( second ) >= 0, cover > 1.0 ) << dim << "D, cover " << cover;
+            EXPECT_LT( row_of( top_fluid ), 0 ) << dim << "D, cover " << cover;
+            EXPECT_GE( row_of( deep ), 0 ) << dim << "D, cover " << cover;
+        }
     }
 }
 

@@ -126,6 +126,10 @@ struct PressureParameters
     // the free surface (0: none is); whether Eq. 7's gamma term acts in rows that have a free-surface neighbor.
     double wall_surface_distance = 0.0;
     bool surface_density_term = true;
+    // method.surface_cover (not in the paper) [m]: a fluid particle with n* < beta_s n0 is still inside the water
+    // (an unknown) where another fluid particle within this distance lies within 45 degrees of its outward normal
+    // -sum_j w_ij r_ij (over every neighbor within re); 0: n* alone decides, as the paper has it.
+    double surface_cover = 0.0;
     // method.laplacian = "hydrostatic" (Case.hpp): rho g [Pa/m], whose first-order term a cut neighborhood leaves
     // in Eq. 6 goes into the source; zero: Eq. 6 as it is.
     double hydrostatic_gradient[3] = { 0.0, 0.0, 0.0 };
@@ -217,10 +221,41 @@ class PressureAssembly
                                dry_above ? par.hydrostatic_gradient[1] / g_norm : 0.0,
                                dry_above ? par.hydrostatic_gradient[2] / g_norm : 0.0 };
         const double re_wet = op.re, re2_wet = op.re * op.re;
+        const double cover2 = par.surface_cover * par.surface_cover;
+        const bool stored_weights = weights.extent( 0 ) > 0;
+        const WeightKind weight_kind = op.weight;
+        const int dims = op.dim;
         Kokkos::parallel_scan(
             "kmps::ppe::free_surface", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             KOKKOS_LAMBDA( const int i, int& sum, const bool final ) {
                 bool unknown = i < rows && type( i ) != Dummy && n_star( i ) >= threshold;
+                // The second criterion: a fluid particle that n* puts on the surface is covered where a fluid
+                // neighbor closer than surface_cover lies in the cone of 45 degrees about its outward normal.
+                if ( cover2 > 0.0 && !unknown && i < rows && type( i ) == Fluid )
+                {
+                    double d[3] = { 0.0, 0.0, 0.0 };
+                    forEachRowWeight( stored_weights, weights, weight_kind, re_wet, dims, offsets, neighbors, x, i,
+                                      [&]( const int j, const double w ) {
+                                          for ( int a = 0; a < 3; ++a )
+                                              d[a] += w * ( x( j, a ) - x( i, a ) );
+                                      } );
+                    const double d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    for ( int k = offsets( i ); k < offsets( i + 1 ) && !unknown && d2 > 0.0; ++k )
+                    {
+                        const int j = neighbors( k );
+                        if ( type( j ) != Fluid || j == i )
+                            continue;
+                        double r2 = 0.0, out = 0.0;
+                        for ( int a = 0; a < 3; ++a )
+                        {
+                            const double r = x( j, a ) - x( i, a );
+                            r2 += r * r;
+                            out -= r * d[a];
+                        }
+                        // within the cone: r.n >= cos 45 |r|, n = -d / |d|
+                        unknown = r2 < cover2 && out > 0.0 && out * out >= 0.5 * r2 * d2;
+                    }
+                }
                 if ( unknown && type( i ) == Wall && wall_surface2 > 0.0 )
                     for ( int k = offsets( i ); k < offsets( i + 1 ) && unknown; ++k )
                     {
@@ -272,10 +307,7 @@ class PressureAssembly
         const auto surface_p = _system.surface_p;
         if ( surface_pressure )
         {
-            const bool stored_weights = weights.extent( 0 ) > 0;
-            const WeightKind weight_kind = op.weight;
             const double radius = op.re;
-            const int dims = op.dim;
             Kokkos::parallel_for(
                 "kmps::ppe::surface_pressure", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
                 KOKKOS_LAMBDA( const int i ) {

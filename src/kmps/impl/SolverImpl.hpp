@@ -207,6 +207,7 @@ class Solver : public SolverBase
         //    warm-started from the last pressure.
         PressureParameters par{ c.source, c.beta, c.gamma, c.surface_threshold, c.density, c.compressibility,
                                 c.wall_surface_distance * c.l0, c.surface_density_term };
+        par.surface_cover = c.surface_cover * c.l0;
         if ( c.laplacian_hydrostatic )
             for ( int a = 0; a < c.dim; ++a )
                 par.hydrostatic_gradient[a] = c.density * c.gravity[a];

@@ -607,6 +607,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     c.gamma = in.number( "method.gamma", c.gamma );
     c.surface_threshold = in.number( "method.surface_threshold", c.surface_threshold );
     c.wall_surface_distance = in.number( "method.wall_surface_distance", c.wall_surface_distance );
+    c.surface_cover = in.number( "method.surface_cover", c.surface_cover );
     // (the still-water preset's choices that need another key follow it where a case changes that key)
     c.surface_density_term =
         in.boolean( "method.surface_density_term", !( still && c.source != SourceKind::Standard ) );
@@ -836,6 +837,7 @@ Case readCaseText( const std::string& text, const std::string& path, const std::
     within( "method.gamma", c.gamma, 0.0, 1.0 );
     within( "method.surface_threshold", c.surface_threshold, 0.0, 1.0 );
     within( "method.wall_surface_distance", c.wall_surface_distance, 0.0, c.pressure_radius );
+    within( "method.surface_cover", c.surface_cover, 0.0, c.pressure_radius );
     if ( !c.surface_density_term && c.source == SourceKind::Standard )
         in.error( "method.surface_density_term", "applies to the density term gamma (n - n0) of Eq. 7 or of the mixed "
                                                  "source: it needs method.source = \"improved\" or \"mixed\" (the "
@@ -1228,6 +1230,7 @@ std::string resolvedCaseToml( const Case& c )
                                      { "gamma", c.gamma },
                                      { "surface_threshold", c.surface_threshold },
                                      { "wall_surface_distance", c.wall_surface_distance },
+                                     { "surface_cover", c.surface_cover },
                                      { "surface_density_term", c.surface_density_term },
                                      { "gravity_in_source", c.gravity_in_source },
                                      { "repulsion", c.repulsion_from_all ? "all" : "carriers" },

@@ -92,6 +92,10 @@ struct Case
     // free-surface fluid particle closer than this is on the free surface too (p = 0), as the fluid beside it is;
     // by n* alone the wall particle at the waterline has a pressure unknown (its dummies fill its neighborhood).
     double wall_surface_distance = 0.0;
+    // Not in the paper (0 keeps it). In l0: a fluid particle that n* puts on the free surface is kept inside the
+    // water (a pressure unknown) where another fluid particle lies closer than this within 45 degrees of its
+    // outward normal (a scan cone, after Marrone et al. 2010): it is covered. The second criterion of issue 8.
+    double surface_cover = 0.0;
     // Whether Eq. 7's density term gamma (n* - n0) acts in the rows that have a free-surface neighbor, where n* is
     // short of n0 because the neighborhood is cut by the surface, not because the fluid expanded.
     bool surface_density_term = true;

@@ -513,6 +513,8 @@ class DistributedSolver : public SolverBase
             refuse( "solver.deflation" );
         if ( c.wall_surface_distance > 0.0 )
             refuse( "method.wall_surface_distance" );
+        if ( c.surface_cover > 0.0 )
+            refuse( "method.surface_cover" );
         if ( !c.surface_density_term )
             refuse( "method.surface_density_term = false" );
         if ( c.laplacian_hydrostatic )
