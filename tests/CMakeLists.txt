@@ -68,7 +68,7 @@ add_test(NAME validation_still_water
 add_test(NAME validation_still_water_3d
          COMMAND ${validate} stillwater3d --out ${validation_out}/still_water_3d --max-still 0.001 --max-growth 1.5)
 # the still-water preset kicked with 1 mm/s RMS after its first step, to 2 s: at most 2 mm/s (0.95 measured; past
-# 3.5 s it grows, README, Known limitations)
+# 3.5 s it grows, README, Why it breaks out)
 add_test(NAME validation_still_water_kicked
          COMMAND ${validate} kicked --schemes still --t-end 2 --max-kicked 0.002 --out ${validation_out}/kicked
                  --figures ${validation_out}/kicked)

@@ -115,6 +115,27 @@ KOKKOS_INLINE_FUNCTION void forEachRowWeight( const bool stored, const Weights& 
                                  } );
 }
 
+// The free surface's normal from the weights: d = sum_j w_ij (r_j - r_i) over every neighbor within re (the
+// outward normal is -d / |d|), and m, the same sum over the wall and dummy neighbors alone.
+template <class Weights, class Offsets, class Neighbors, class Positions, class Types>
+KOKKOS_INLINE_FUNCTION void weightedOffsetSums( const bool stored, const Weights& weights, const WeightKind kind,
+                                                const double re, const int dim, const Offsets& offsets,
+                                                const Neighbors& neighbors, const Positions& x, const Types& type,
+                                                const int i, double* d, double* m )
+{
+    for ( int a = 0; a < 3; ++a )
+        d[a] = m[a] = 0.0;
+    forEachRowWeight( stored, weights, kind, re, dim, offsets, neighbors, x, i, [&]( const int j, const double w ) {
+        const bool solid = type( j ) != Fluid;
+        for ( int a = 0; a < 3; ++a )
+        {
+            const double r = w * ( x( j, a ) - x( i, a ) );
+            d[a] += r;
+            m[a] += solid ? r : 0.0;
+        }
+    } );
+}
+
 struct PressureParameters
 {
     SourceKind source;
@@ -225,37 +246,47 @@ class PressureAssembly
         const bool stored_weights = weights.extent( 0 ) > 0;
         const WeightKind weight_kind = op.weight;
         const int dims = op.dim;
+        // The second criterion (surface_cover; a kernel of its own, so that the scan stays as lean without it): a
+        // fluid particle that n* puts on the surface is covered where a fluid neighbor closer than surface_cover
+        // lies in the cone of 45 degrees about its outward normal.
+        const bool by_cover = cover2 > 0.0;
+        if ( by_cover && _covered.extent( 0 ) < static_cast<std::size_t>( rows ) )
+            _covered = int_view( Kokkos::view_alloc( Kokkos::WithoutInitializing, "kmps::ppe::covered" ), rows );
+        const auto covered = _covered;
+        if ( by_cover )
+            Kokkos::parallel_for(
+                "kmps::ppe::surface_cover", Kokkos::RangePolicy<ExecutionSpace>( space, 0, rows ),
+                KOKKOS_LAMBDA( const int i ) {
+                    bool cover = false;
+                    if ( type( i ) == Fluid && n_star( i ) < threshold )
+                    {
+                        double d[3], m[3];
+                        weightedOffsetSums( stored_weights, weights, weight_kind, re_wet, dims, offsets, neighbors, x,
+                                            type, i, d, m );
+                        const double d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        for ( int k = offsets( i ); k < offsets( i + 1 ) && !cover && d2 > 0.0; ++k )
+                        {
+                            const int j = neighbors( k );
+                            if ( type( j ) != Fluid || j == i )
+                                continue;
+                            double r2 = 0.0, out = 0.0;
+                            for ( int a = 0; a < 3; ++a )
+                            {
+                                const double r = x( j, a ) - x( i, a );
+                                r2 += r * r;
+                                out -= r * d[a];
+                            }
+                            // within the cone: r.n >= cos 45 |r|, n = -d / |d|
+                            cover = r2 < cover2 && out > 0.0 && out * out >= 0.5 * r2 * d2;
+                        }
+                    }
+                    covered( i ) = cover ? 1 : 0;
+                } );
         Kokkos::parallel_scan(
             "kmps::ppe::free_surface", Kokkos::RangePolicy<ExecutionSpace>( space, 0, n ),
             KOKKOS_LAMBDA( const int i, int& sum, const bool final ) {
                 bool unknown = i < rows && type( i ) != Dummy && n_star( i ) >= threshold;
-                // The second criterion: a fluid particle that n* puts on the surface is covered where a fluid
-                // neighbor closer than surface_cover lies in the cone of 45 degrees about its outward normal.
-                if ( cover2 > 0.0 && !unknown && i < rows && type( i ) == Fluid )
-                {
-                    double d[3] = { 0.0, 0.0, 0.0 };
-                    forEachRowWeight( stored_weights, weights, weight_kind, re_wet, dims, offsets, neighbors, x, i,
-                                      [&]( const int j, const double w ) {
-                                          for ( int a = 0; a < 3; ++a )
-                                              d[a] += w * ( x( j, a ) - x( i, a ) );
-                                      } );
-                    const double d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    for ( int k = offsets( i ); k < offsets( i + 1 ) && !unknown && d2 > 0.0; ++k )
-                    {
-                        const int j = neighbors( k );
-                        if ( type( j ) != Fluid || j == i )
-                            continue;
-                        double r2 = 0.0, out = 0.0;
-                        for ( int a = 0; a < 3; ++a )
-                        {
-                            const double r = x( j, a ) - x( i, a );
-                            r2 += r * r;
-                            out -= r * d[a];
-                        }
-                        // within the cone: r.n >= cos 45 |r|, n = -d / |d|
-                        unknown = r2 < cover2 && out > 0.0 && out * out >= 0.5 * r2 * d2;
-                    }
-                }
+                unknown = unknown || ( by_cover && i < rows && covered( i ) != 0 );
                 if ( unknown && type( i ) == Wall && wall_surface2 > 0.0 )
                     for ( int k = offsets( i ); k < offsets( i + 1 ) && unknown; ++k )
                     {
@@ -314,19 +345,9 @@ class PressureAssembly
                     double value = 0.0;
                     if ( i < rows && type( i ) == Fluid && row_of( i ) < 0 )
                     {
-                        // d = sum_j w_ij r_ij over every neighbor within re, m the same over the wall and dummy
-                        // particles alone
-                        double d[3] = { 0.0, 0.0, 0.0 }, m[3] = { 0.0, 0.0, 0.0 };
-                        forEachRowWeight( stored_weights, weights, weight_kind, radius, dims, offsets, neighbors, x, i,
-                                          [&]( const int j, const double w ) {
-                                              const bool solid = type( j ) != Fluid;
-                                              for ( int a = 0; a < 3; ++a )
-                                              {
-                                                  const double r = w * ( x( j, a ) - x( i, a ) );
-                                                  d[a] += r;
-                                                  m[a] += solid ? r : 0.0;
-                                              }
-                                          } );
+                        double d[3], m[3];
+                        weightedOffsetSums( stored_weights, weights, weight_kind, radius, dims, offsets, neighbors, x,
+                                            type, i, d, m );
                         // Beside a side wall of the tank (m along one of the horizontal axes, the tank's last axis
                         // being the vertical) the water meets the wall at a right angle: the normal has no
                         // component into it. (The wall above the water leans the normal of the weights away from
@@ -568,7 +589,7 @@ class PressureAssembly
     std::size_t bytes() const
     {
         return sizeof( int ) * ( _row_of.span() + _particle_of.span() + _row_map.span() + _row_length.span() +
-                                 _entries.span() + _scratch_entries.span() ) +
+                                 _entries.span() + _scratch_entries.span() + _covered.span() ) +
                sizeof( double ) * ( _values.span() + _scratch_values.span() + _b.span() + _surface_p.span() );
     }
 
@@ -588,6 +609,7 @@ class PressureAssembly
 
     system_type _system;
     int_view _row_of, _particle_of, _row_map, _row_length, _entries, _scratch_entries;
+    int_view _covered; // the surface_cover criterion's flag per list row (only where it runs)
     double_view _values, _scratch_values, _b, _surface_p;
 };
 
